@@ -1,6 +1,7 @@
 # empc::online — the code that runs inside the 20 ms loop. Links only Eigen
 # and empc::regions: never CGAL, NLopt or Boost (STYLE.md layering).
-add_library(empc_online src/active_set_qp.cc src/mpc_controller.cc src/explicit_controller.cc)
+add_library(empc_online src/active_set_qp.cc src/parametric_qp_solver.cc src/mpc_controller.cc
+                        src/explicit_controller.cc)
 add_library(empc::online ALIAS empc_online)
 set_target_properties(empc_online PROPERTIES EXPORT_NAME online OUTPUT_NAME empc_online)
 target_include_directories(empc_online PUBLIC

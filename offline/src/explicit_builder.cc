@@ -5,20 +5,11 @@
 #include <stdexcept>
 
 #include "empc/online/explicit_controller.h"
+#include "empc/online/plain_data.h"
 
 namespace empc::offline {
-namespace {
-
-std::vector<double> ToStd(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
-
-std::vector<double> RowMajor(const Eigen::MatrixXd& M) {
-  std::vector<double> v(M.size());
-  Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-      v.data(), M.rows(), M.cols()) = M;
-  return v;
-}
-
-}  // namespace
+using online::ToRowMajor;
+using online::ToStdVector;
 
 const char* ToolVersion() { return "empc 0.1.0"; }
 
@@ -53,8 +44,8 @@ regions::Table BuildScenarioTable(const Scenario& scenario, const ScenarioTableO
   t.is_mpc = true;
   t.controller = mpc.ToControllerData();
   t.parameter_dim = CondensedMpc::kParameterDim;
-  t.domain_lb = ToStd(box.theta_lb);
-  t.domain_ub = ToStd(box.theta_ub);
+  t.domain_lb = ToStdVector(box.theta_lb);
+  t.domain_ub = ToStdVector(box.theta_ub);
   TableBuildReport rep;
   rep.mpqp = sol.summary;
   TableBuildOptions to = o.table;
@@ -86,18 +77,18 @@ regions::Table BuildMpqpTable(const MpqpProblem& problem, const MpqpOptions& opt
   q.num_variables = n;
   q.num_constraints = m;
   q.num_parameters = p;
-  q.H = RowMajor(problem.H);
-  q.f = ToStd(problem.f);
-  q.F = RowMajor(problem.F);
-  q.A = RowMajor(problem.A);
+  q.H = ToRowMajor(problem.H);
+  q.f = ToStdVector(problem.f);
+  q.F = ToRowMajor(problem.F);
+  q.A = ToRowMajor(problem.A);
   q.lb.assign(m, -regions::kInfinity);
-  q.ub = ToStd(problem.b);
+  q.ub = ToStdVector(problem.b);
   q.L.assign(static_cast<std::size_t>(m) * p, 0.0);
-  q.U = RowMajor(problem.B);
+  q.U = ToRowMajor(problem.B);
   q.soft.assign(m, 0);
   t.parameter_dim = p;
-  t.domain_lb = ToStd(problem.theta_lb);
-  t.domain_ub = ToStd(problem.theta_ub);
+  t.domain_lb = ToStdVector(problem.theta_lb);
+  t.domain_ub = ToStdVector(problem.theta_ub);
   TableBuildOptions to;
   to.full_optimiser = true;
   TableBuildReport rep;

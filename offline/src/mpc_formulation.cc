@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "empc/online/plain_data.h"
+
 namespace empc::offline {
 namespace {
 
@@ -175,31 +177,25 @@ regions::ControllerData CondensedMpc::ToControllerData() const {
   d.y_min = {Plain(spec.y_min(0)), Plain(spec.y_min(1))};
   d.y_max = {Plain(spec.y_max(0)), Plain(spec.y_max(1))};
   d.sigma0 = {spec.sigma0(0), spec.sigma0(1)};
-  auto flat = [](const Eigen::MatrixXd& M) {
-    std::vector<double> v(M.size());
-    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-        v.data(), M.rows(), M.cols()) = M;
-    return v;
-  };
-  d.Q = flat(Q);
-  d.R = flat(R);
-  d.P = flat(dare.P);
+  d.Q = online::ToRowMajor(Q);
+  d.R = online::ToRowMajor(R);
+  d.P = online::ToRowMajor(dare.P);
   regions::ParametricQp& q = d.qp;
   q.num_variables = num_variables();
   q.num_constraints = static_cast<int>(A.rows());
   q.num_parameters = kParameterDim;
-  q.H = flat(H);
+  q.H = online::ToRowMajor(H);
   q.f.assign(q.num_variables, 0.0);
-  q.F = flat(F);
-  q.A = flat(A);
+  q.F = online::ToRowMajor(F);
+  q.A = online::ToRowMajor(A);
   q.lb.resize(lb.size());
   q.ub.resize(ub.size());
   for (Eigen::Index k = 0; k < lb.size(); ++k) {
     q.lb[k] = Plain(lb(k));
     q.ub[k] = Plain(ub(k));
   }
-  q.L = flat(L);
-  q.U = flat(U);
+  q.L = online::ToRowMajor(L);
+  q.U = online::ToRowMajor(U);
   q.soft = soft;
   return d;
 }

@@ -218,24 +218,26 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
 }  // namespace empc::offline
 
 // ---- tables -> regions ------------------------------------------------------
+#include "empc/online/plain_data.h"
 #include "mpqp_lp.h"
 
 namespace empc::offline {
 
 TableRegions RegionsFromTable(const regions::Table& t) {
-  using RM = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  using online::MatrixFromRowMajor;
+  using online::VectorFromStd;
   const regions::ParametricQp& q = t.controller.qp;
   const int n = q.num_variables, m2 = q.num_constraints, p = t.parameter_dim;
-  const Eigen::MatrixXd A = Eigen::Map<const RM>(q.A.data(), m2, n);
-  const Eigen::MatrixXd L = Eigen::Map<const RM>(q.L.data(), m2, p);
-  const Eigen::MatrixXd U = Eigen::Map<const RM>(q.U.data(), m2, p);
+  const Eigen::MatrixXd A = MatrixFromRowMajor(q.A, m2, n);
+  const Eigen::MatrixXd L = MatrixFromRowMajor(q.L, m2, p);
+  const Eigen::MatrixXd U = MatrixFromRowMajor(q.U, m2, p);
   TableRegions out;
   MpqpProblem& P = out.problem;
-  P.H = Eigen::Map<const RM>(q.H.data(), n, n);
-  P.f = Eigen::Map<const Eigen::VectorXd>(q.f.data(), n);
-  P.F = Eigen::Map<const RM>(q.F.data(), n, p);
-  P.theta_lb = Eigen::Map<const Eigen::VectorXd>(t.domain_lb.data(), p);
-  P.theta_ub = Eigen::Map<const Eigen::VectorXd>(t.domain_ub.data(), p);
+  P.H = MatrixFromRowMajor(q.H, n, n);
+  P.f = VectorFromStd(q.f);
+  P.F = MatrixFromRowMajor(q.F, n, p);
+  P.theta_lb = VectorFromStd(t.domain_lb);
+  P.theta_ub = VectorFromStd(t.domain_ub);
   P.T.resize(0, p);
   P.t.resize(0);
   std::vector<int> code_to_row(2 * m2, -1);
@@ -300,7 +302,7 @@ TableRegions RegionsFromTable(const regions::Table& t) {
     }
     std::sort(cr.active.begin(), cr.active.end());
     const int l = t.region_law[r];
-    cr.K = Eigen::Map<const RM>(&t.law_gain[static_cast<std::size_t>(l) * t.law_dim * p], t.law_dim, p);
+    cr.K = Eigen::Map<const online::RowMajorMatrix>(&t.law_gain[static_cast<std::size_t>(l) * t.law_dim * p], t.law_dim, p);
     cr.k = Eigen::Map<const Eigen::VectorXd>(&t.law_offset[static_cast<std::size_t>(l) * t.law_dim], t.law_dim);
     // Fixed components (lb == ub) are substituted into the region's own
     // rows, so facet normals live in the free components (the domain pins

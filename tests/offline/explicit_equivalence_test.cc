@@ -9,6 +9,7 @@
 #include "empc/offline/explicit_builder.h"
 #include "empc/offline/simulation.h"
 #include "empc/online/explicit_controller.h"
+#include "empc/online/parametric_qp_solver.h"
 
 namespace empc {
 namespace {
@@ -31,26 +32,15 @@ Built Build(const std::string& scenario, int N, int max_regions) {
   return b;
 }
 
-// Hard QP of the table at theta.
+// Hard QP of the table at theta (every row hard, cold start).
 struct HardQp {
-  online::ActiveSetQp qp;
-  Eigen::MatrixXd F, L, U;
-  Eigen::VectorXd f, lb0, ub0;
+  online::ParametricQpSolver solver;
   explicit HardQp(const regions::Table& t) {
-    using RM = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-    const auto& q = t.controller.qp;
-    const int n = q.num_variables, m = q.num_constraints, p = q.num_parameters;
-    F = Eigen::Map<const RM>(q.F.data(), n, p);
-    L = Eigen::Map<const RM>(q.L.data(), m, p);
-    U = Eigen::Map<const RM>(q.U.data(), m, p);
-    lb0 = Eigen::Map<const Eigen::VectorXd>(q.lb.data(), m);
-    ub0 = Eigen::Map<const Eigen::VectorXd>(q.ub.data(), m);
-    EXPECT_TRUE(qp.Setup(Eigen::Map<const RM>(q.H.data(), n, n), Eigen::Map<const RM>(q.A.data(), m, n),
-                         std::vector<std::uint8_t>(m, 0)));
+    std::string err;
+    EXPECT_TRUE(solver.Setup(t.controller.qp, /*soft=*/false, {}, &err)) << err;
   }
-  online::QpStatus Solve(const Eigen::VectorXd& th) {
-    return qp.Solve(F * th, lb0 + L * th, ub0 + U * th, false);
-  }
+  online::QpStatus Solve(const Eigen::VectorXd& th) { return solver.Solve(th, false); }
+  const Eigen::VectorXd& solution() const { return solver.qp().solution(); }
 };
 
 void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect_complete) {
@@ -76,7 +66,7 @@ void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect
     }
     ++hits;
     online::EvaluateLaw(t, loc.law, th.data(), law.data());
-    worst = std::max(worst, (law.head(2) - hard.qp.solution().head(2)).cwiseAbs().maxCoeff());
+    worst = std::max(worst, (law.head(2) - hard.solution().head(2)).cwiseAbs().maxCoeff());
   }
   std::printf("%s N=%d: %d points, %ld hits, %ld feasible misses, %ld infeasible (%ld inside a region), "
               "max |du0 - QP| = %.2e\n",

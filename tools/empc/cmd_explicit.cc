@@ -15,6 +15,7 @@
 #include "empc/offline/metrics.h"
 #include "empc/offline/simulation.h"
 #include "empc/online/explicit_controller.h"
+#include "empc/online/parametric_qp_solver.h"
 #include "empc/regions/table_io.h"
 
 namespace empc::cli {
@@ -215,33 +216,10 @@ int RunMpqp(const Argv& argv) {
 namespace {
 
 // Exact evaluation of a table's QP at theta (the fallback path of eval).
-struct TableQp {
-  online::ActiveSetQp qp;
-  Eigen::MatrixXd F, L, U;
-  Eigen::VectorXd f0, lb0, ub0, f, lb, ub;
-  explicit TableQp(const regions::Table& t, bool soft) {
-    const regions::ParametricQp& q = t.controller.qp;
-    using RM = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-    const int n = q.num_variables, m = q.num_constraints, p = q.num_parameters;
-    const Eigen::MatrixXd H = Eigen::Map<const RM>(q.H.data(), n, n);
-    const Eigen::MatrixXd A = Eigen::Map<const RM>(q.A.data(), m, n);
-    F = Eigen::Map<const RM>(q.F.data(), n, p);
-    L = Eigen::Map<const RM>(q.L.data(), m, p);
-    U = Eigen::Map<const RM>(q.U.data(), m, p);
-    f0 = Eigen::Map<const Eigen::VectorXd>(q.f.data(), n);
-    lb0 = Eigen::Map<const Eigen::VectorXd>(q.lb.data(), m);
-    ub0 = Eigen::Map<const Eigen::VectorXd>(q.ub.data(), m);
-    std::vector<std::uint8_t> soft_rows = soft ? q.soft : std::vector<std::uint8_t>(m, 0);
-    std::string err;
-    if (!qp.Setup(H, A, soft_rows, {}, &err)) throw std::runtime_error("table QP: " + err);
-  }
-  online::QpStatus Solve(const Eigen::VectorXd& theta) {
-    f = f0 + F * theta;
-    lb = lb0 + L * theta;
-    ub = ub0 + U * theta;
-    return qp.Solve(f, lb, ub, true);
-  }
-};
+void SetupTableQp(const regions::Table& t, bool soft, online::ParametricQpSolver& qp) {
+  std::string err;
+  if (!qp.Setup(t.controller.qp, soft, {}, &err)) throw std::runtime_error("table QP: " + err);
+}
 
 std::vector<Eigen::VectorXd> ReadPoints(const std::string& path, int p) {
   std::ifstream in(path);
@@ -280,7 +258,8 @@ int RunEval(const Argv& argv) {
   if (a.positional().size() != 1) throw UsageError("expected exactly one TABLE");
   const regions::Table t = regions::LoadTable(a.positional()[0]);
   const auto pts = ReadPoints(a.String("points"), t.parameter_dim);
-  TableQp hard(t, false);
+  online::ParametricQpSolver hard;
+  SetupTableQp(t, false, hard);
   json out = json::array();
   Eigen::VectorXd law(t.law_dim);
   long counts[3] = {0, 0, 0};
@@ -295,7 +274,7 @@ int RunEval(const Argv& argv) {
       const online::QpStatus st = hard.Solve(th);
       if (st == online::QpStatus::kOptimal) {
         pt = {{"status", "fallback"}, {"region", nullptr},
-              {"z", VectorToJson(hard.qp.solution().head(t.law_dim))}};
+              {"z", VectorToJson(hard.qp().solution().head(t.law_dim))}};
         ++counts[1];
       } else {
         pt = {{"status", "infeasible"}, {"region", nullptr}, {"z", nullptr},
@@ -417,7 +396,8 @@ int RunBench(const Argv& argv) {
       pts.push_back(th);
     }
   }
-  TableQp online_qp(t, true);
+  online::ParametricQpSolver online_qp;
+  SetupTableQp(t, true, online_qp);
   std::vector<double> te, tq, nodes, tests, iters;
   long hits = 0, agree = 0, compared = 0;
   double worst_diff = 0;
@@ -433,15 +413,15 @@ int RunBench(const Argv& argv) {
       best_e = std::min(best_e, Us(a0, a1));
     }
     // Online QP, warm-started along the point sequence as in closed loop.
-    std::vector<int> rows(online_qp.qp.working_set_size());
+    std::vector<int> rows(online_qp.qp().working_set_size());
     std::vector<signed char> sides(rows.size());
     for (std::size_t i = 0; i < rows.size(); ++i) {
-      rows[i] = online_qp.qp.working_set_row(static_cast<int>(i));
-      sides[i] = static_cast<signed char>(online_qp.qp.working_set_side(static_cast<int>(i)));
+      rows[i] = online_qp.qp().working_set_row(static_cast<int>(i));
+      sides[i] = static_cast<signed char>(online_qp.qp().working_set_side(static_cast<int>(i)));
     }
     online::QpStatus st = online::QpStatus::kNotSetUp;
     for (int r = 0; r < repeat; ++r) {
-      online_qp.qp.SetWorkingSet(rows.data(), sides.data(), static_cast<int>(rows.size()));
+      online_qp.mutable_qp().SetWorkingSet(rows.data(), sides.data(), static_cast<int>(rows.size()));
       const auto a0 = Clock::now();
       st = online_qp.Solve(th);
       const auto a1 = Clock::now();
@@ -451,12 +431,12 @@ int RunBench(const Argv& argv) {
     tq.push_back(best_q);
     nodes.push_back(loc.nodes_visited);
     tests.push_back(loc.halfspace_tests);
-    iters.push_back(online_qp.qp.iterations());
+    iters.push_back(online_qp.qp().iterations());
     if (loc.region >= 0) {
       ++hits;
       if (st == online::QpStatus::kOptimal) {
         ++compared;
-        const double d = (law.head(2) - online_qp.qp.solution().head(2)).cwiseAbs().maxCoeff();
+        const double d = (law.head(2) - online_qp.qp().solution().head(2)).cwiseAbs().maxCoeff();
         worst_diff = std::max(worst_diff, d);
         agree += d <= 1e-7;
       }

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "empc/online/active_set_qp.h"
+#include "empc/online/parametric_qp_solver.h"
 #include "empc/regions/controller_data.h"
 
 namespace empc::online {
@@ -63,13 +64,13 @@ class OnlineMpcController {
 
   /// theta, the QP's linear term and bounds of the last Step (for dumps).
   const Eigen::VectorXd& theta() const { return theta_; }
-  const Eigen::VectorXd& qp_f() const { return f_; }
-  const Eigen::VectorXd& qp_lb() const { return lb_; }
-  const Eigen::VectorXd& qp_ub() const { return ub_; }
-  const Eigen::MatrixXd& qp_H() const { return H_; }
-  const Eigen::MatrixXd& qp_A() const { return A_; }
-  const ActiveSetQp& qp() const { return qp_; }
-  ActiveSetQp& mutable_qp() { return qp_; }
+  const Eigen::VectorXd& qp_f() const { return qp_.f(); }
+  const Eigen::VectorXd& qp_lb() const { return qp_.lb(); }
+  const Eigen::VectorXd& qp_ub() const { return qp_.ub(); }
+  const Eigen::MatrixXd& qp_H() const { return qp_.H(); }
+  const Eigen::MatrixXd& qp_A() const { return qp_.A(); }
+  const ActiveSetQp& qp() const { return qp_.qp(); }
+  ActiveSetQp& mutable_qp() { return qp_.mutable_qp(); }
 
   /// Forms theta, f, lb, ub for a given state, integrator and reference
   /// (no solve). Exposed for the explicit controller and tests.
@@ -86,10 +87,8 @@ class OnlineMpcController {
   double Ts_ = 0;
   Eigen::VectorXd x_e_;
   Eigen::Vector2d u_e_, y_e_, u_min_, u_max_, sigma_, last_u_;
-  Eigen::MatrixXd H_, F_, A_, L_, U_;
-  Eigen::VectorXd f0_, lb0_, ub0_;
-  Eigen::VectorXd theta_, f_, lb_, ub_;
-  ActiveSetQp qp_;
+  Eigen::VectorXd theta_;
+  ParametricQpSolver qp_;  ///< the condensed QP at theta_
 };
 
 }  // namespace empc::online
