@@ -14,6 +14,15 @@
 // with CGAL on the explicit slack problem). The measured maxima are printed
 // and recorded as test properties.
 //
+// The oracle checks itself: CGAL's auto-validation verifies the optimality
+// certificate of every answer exactly. CGAL 5.5 has been seen to return an
+// "optimal" point whose certificate is invalid (the first QP of paper-case3
+// at N = 100: n = 200, m = 300; its point is feasible but its objective is
+// 20.7 above ours, and H is well conditioned, lambda_min = 16, so it is not
+// the optimum). Such an answer is not used as the reference; the test then
+// requires our KKT residual <= 1e-9 and J(ours) <= J(CGAL's feasible point),
+// and counts the case.
+//
 // EMPC_QP_ORACLE_SEED=<k> shifts all seeds (stress runs).
 // Optional: EMPC_QP_BATCH=<file> (SPEC §6 "QP batch" format) adds a test
 // that solves the samples of that batch with both solvers
@@ -28,6 +37,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -54,6 +64,7 @@ struct Problem {
 
 struct Exact {
   bool feasible = false;
+  bool valid = true;  ///< CGAL's optimality certificate checked out (auto-validation)
   VectorXd z;
 };
 
@@ -86,9 +97,12 @@ Exact SolveCgal(const MatrixXd& H, const VectorXd& f, const MatrixXd& A, const V
   }
   // Make sure CGAL sees all n variables even if they appear nowhere else.
   for (int j = 0; j < n; ++j) qp.set_l(j, false, 0);
-  const auto sol = CGAL::solve_quadratic_program(qp, CGAL::Gmpzf());
+  CGAL::Quadratic_program_options options;
+  options.set_auto_validation(true);
+  const auto sol = CGAL::solve_quadratic_program(qp, CGAL::Gmpzf(), options);
   Exact e;
   e.feasible = !sol.is_infeasible();
+  e.valid = sol.is_valid();
   EXPECT_FALSE(sol.is_unbounded());
   if (sol.is_optimal()) {
     e.z.resize(n);
@@ -102,7 +116,12 @@ Exact SolveCgal(const MatrixXd& H, const VectorXd& f, const MatrixXd& A, const V
 // Maxima over all oracle comparisons of this process.
 struct Stats {
   double max_z_err = 0, max_kkt = 0;
+  // Conditioning diagnostics of the hard-feasible problems: the H-norm
+  // distance |z - z*|_H = sqrt((z - z*)' H (z - z*)), the objective gap and
+  // lambda_min(H) (|z - z*|_2 <= |z - z*|_H / sqrt(lambda_min(H))).
+  double max_h_dist = 0, max_obj_gap = 0, min_eig_h = std::numeric_limits<double>::infinity();
   int optimal = 0, soft = 0, infeasible = 0;
+  int cgal_invalid = 0;  ///< CGAL answers whose certificate failed validation
   int solves = 0, max_iterations = 0;
 };
 Stats& stats() {
@@ -160,6 +179,21 @@ void CheckAgainstCgal(const Problem& p, const std::string& label) {
   std::string err;
   ASSERT_TRUE(qp.Setup(p.H, p.A, p.soft, opt, &err)) << err;
   const Exact hard = SolveCgal(p.H, p.f, p.A, p.lb, p.ub);
+  if (!hard.valid) {
+    // The oracle failed: ours must still be a KKT point at least as good as
+    // CGAL's point (which is feasible whenever CGAL reports optimal).
+    ++stats().cgal_invalid;
+    ASSERT_TRUE(hard.feasible && hard.z.size() == p.H.rows()) << "CGAL invalid and no point";
+    ASSERT_EQ(qp.Solve(p.f, p.lb, p.ub, false), QpStatus::kOptimal);
+    const auto kkt = test::ComputeKkt(p.H, p.f, p.A, p.lb, p.ub, qp.solution(), qp.multipliers());
+    const auto J = [&](const VectorXd& z) { return 0.5 * z.dot(p.H * z) + p.f.dot(z); };
+    EXPECT_LE(kkt.Max(), kKktTol);
+    EXPECT_LE(J(qp.solution()), J(hard.z) + 1e-12 * std::abs(J(hard.z)));
+    stats().max_kkt = std::max(stats().max_kkt, kkt.Max());
+    std::printf("[oracle] %s: CGAL's certificate is invalid; ours: KKT %.2e, J(ours) - J(CGAL) = "
+                "%.3e\n", label.c_str(), kkt.Max(), J(qp.solution()) - J(hard.z));
+    return;
+  }
   bool has_soft = false;
   for (auto s : p.soft) has_soft |= s != 0;
 
@@ -174,6 +208,15 @@ void CheckAgainstCgal(const Problem& p, const std::string& label) {
       const auto kkt = test::ComputeKkt(p.H, p.f, p.A, p.lb, p.ub, qp.solution(), qp.multipliers());
       stats().max_z_err = std::max(stats().max_z_err, zerr);
       stats().max_kkt = std::max(stats().max_kkt, kkt.Max());
+      {
+        const Eigen::VectorXd d = qp.solution() - hard.z;
+        const auto J = [&](const Eigen::VectorXd& z) { return 0.5 * z.dot(p.H * z) + p.f.dot(z); };
+        stats().max_h_dist = std::max(stats().max_h_dist, std::sqrt(std::max(0.0, d.dot(p.H * d))));
+        stats().max_obj_gap = std::max(stats().max_obj_gap, std::abs(J(qp.solution()) - J(hard.z)));
+        if (pass == 0)
+          stats().min_eig_h = std::min(
+              stats().min_eig_h, Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(p.H).eigenvalues()(0));
+      }
       EXPECT_LE(zerr, kZTol);
       EXPECT_LE(kkt.Max(), kKktTol) << "stat " << kkt.stationarity << " primal " << kkt.primal
                                     << " dual " << kkt.dual_sign << " compl "
@@ -185,6 +228,7 @@ void CheckAgainstCgal(const Problem& p, const std::string& label) {
     } else {
       const Problem s = SlackProblem(p, opt);
       const Exact ex = SolveCgal(s.H, s.f, s.A, s.lb, s.ub);
+      ASSERT_TRUE(ex.valid) << "CGAL certificate invalid on the slack problem";
       if (!ex.feasible) {
         EXPECT_EQ(st, QpStatus::kInfeasible) << ToString(st);
         if (pass == 0) ++stats().infeasible;
@@ -446,10 +490,14 @@ Problem RandomInfeasible(std::mt19937& rng, bool soft) {
 // in its own process, so each test reports its own).
 void Report(const char* family) {
   const Stats& s = stats();
-  std::printf("[oracle %s] problems=%d (optimal=%d soft=%d infeasible=%d) solves=%d "
-              "max|z-z_exact|=%.3e max KKT=%.3e max iterations=%d\n",
-              family, s.optimal + s.soft + s.infeasible, s.optimal, s.soft, s.infeasible,
-              s.solves, s.max_z_err, s.max_kkt, s.max_iterations);
+  std::printf("[oracle %s] problems=%d (optimal=%d soft=%d infeasible=%d cgal_invalid=%d) "
+              "solves=%d max|z-z_exact|=%.3e max KKT=%.3e max iterations=%d\n",
+              family, s.optimal + s.soft + s.infeasible + s.cgal_invalid, s.optimal, s.soft,
+              s.infeasible, s.cgal_invalid, s.solves, s.max_z_err, s.max_kkt, s.max_iterations);
+  if (s.optimal > 0)
+    std::printf("[oracle %s] conditioning: max|z-z_exact|_H=%.3e max|J(z)-J(z_exact)|=%.3e "
+                "min eig(H)=%.3e\n",
+                family, s.max_h_dist, s.max_obj_gap, s.min_eig_h);
   ::testing::Test::RecordProperty("max_z_error", std::to_string(s.max_z_err));
   ::testing::Test::RecordProperty("max_kkt_residual", std::to_string(s.max_kkt));
   ::testing::Test::RecordProperty("problems", std::to_string(s.optimal + s.soft + s.infeasible));
