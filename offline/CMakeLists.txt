@@ -31,6 +31,7 @@ add_library(empc_offline
   src/mpqp_certify.cc
   src/table_builder.cc
   src/explicit_builder.cc
+  src/partition_slice.cc
   ${EMPC_EMBEDDED_SCENARIOS}
 )
 add_library(empc::offline ALIAS empc_offline)

@@ -55,6 +55,10 @@ empc_add_gtest(offline_mpqp_certify_test SOURCES offline/mpqp_certify_test.cc
 empc_add_gtest(offline_explicit_equivalence_test SOURCES offline/explicit_equivalence_test.cc
                LIBS empc::offline LABELS explicit)
 
+# ---- seeing and tuning (issue 7) ----------------------------------------------
+empc_add_gtest(offline_partition_slice_test SOURCES offline/partition_slice_test.cc
+               LIBS empc::offline LABELS explicit)
+
 # ---- online -----------------------------------------------------------------
 # Unit tests + allocation proof: the solver sources are compiled into the test
 # with EIGEN_RUNTIME_NO_MALLOC, and support/malloc_counter.cc replaces the

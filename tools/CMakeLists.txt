@@ -9,6 +9,8 @@ add_executable(empc
   empc/sim_output.cc
   empc/cmd_qp_bench.cc
   empc/cmd_explicit.cc
+  empc/cmd_inspect_slice.cc
+  empc/timing_plot.cc
   empc/cmd_compare.cc
   empc/cmd_certify.cc
   empc/cmd_model_study.cc

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <random>
@@ -16,6 +17,7 @@
 #include "empc/offline/simulation.h"
 #include "empc/online/explicit_controller.h"
 #include "empc/regions/table_io.h"
+#include "empc/timing_plot.h"
 
 namespace empc::cli {
 namespace {
@@ -320,11 +322,35 @@ int RunEval(const Argv& argv) {
   return 0;
 }
 
+namespace {
+
+const char* kInspectHelp =
+    "usage: empc inspect TABLE [--json]\n"
+    "       empc inspect TABLE --slice D1,D2 [--at THETA] [--trajectory FILE] --out FILE.png|svg [--json]\n\n"
+    "Counts, sizes, tree depth, parameter domain and metadata of a table.\n\n"
+    "With --slice: a 2D section of the partition, drawn with gnuplot. Components\n"
+    "D1, D2 of theta are free (index 0..p-1 or, for MPC tables, a name: dpsi dphi\n"
+    "dpsidot dphidot domega_m domega_t sigma_psi sigma_phi r_psi r_phi), the others\n"
+    "are fixed. Regions are coloured by law; hatched: one input saturated (law row\n"
+    "with zero gain), cross-hatched: saturated (constant law). Polygons are exact\n"
+    "(CGAL) sections of the stored halfspaces with the domain box.\n"
+    "  --slice D1,D2       the two free components\n"
+    "  --at THETA          p comma-separated numbers: the fixed components (free ones\n"
+    "                      ignored); default 0 where the domain contains\n"
+    "                      it, else the domain's centre\n"
+    "  --trajectory FILE   overlay an empc sim trajectory.csv, projected on the section\n"
+    "                      (theta = [x - x_e; sigma; r - y_e]; MPC tables)\n"
+    "  --out FILE          FILE.png or FILE.svg\n"
+    "  --json              summary and every polygon (vertices, area, law) to stdout\n";
+
+}  // namespace
+
 int RunInspect(const Argv& argv) {
-  Args a(argv, {}, {"json"});
-  if (a.Has("help"))
-    return std::fputs("usage: empc inspect TABLE [--json]\n\nCounts, sizes, tree depth, "
-                      "parameter domain and metadata of a table.\n", stdout), 0;
+  Args a(argv, {"slice", "at", "trajectory", "out"}, {"json"});
+  if (a.Has("help")) return std::fputs(kInspectHelp, stdout), 0;
+  if (a.Has("slice")) return RunInspectSlice(argv);
+  for (const char* o : {"at", "trajectory", "out"})
+    if (a.Has(o)) throw UsageError(std::string("--") + o + " needs --slice");
   if (a.positional().size() != 1) throw UsageError("expected exactly one TABLE");
   const auto t0 = Clock::now();
   const regions::Table t = regions::LoadTable(a.positional()[0]);
@@ -372,19 +398,26 @@ int RunInspect(const Argv& argv) {
 namespace {
 
 const char* kBenchHelp =
-    "usage: empc bench --table TABLE [--points FILE] [--random K] [--seed S] [--repeat R] [--json]\n\n"
+    "usage: empc bench --table TABLE [--points FILE] [--random K] [--seed S] [--repeat R]\n"
+    "                  [--plot FILE.png|svg] [--json]\n\n"
     "Times explicit lookup (tree + membership + law) against the online QP on\n"
     "the same parameter points: the closed-loop trajectory of the table's\n"
     "scenario (online control) and K random points of the table's domain\n"
     "(default 2000), or the points of FILE. Each point is timed R times\n"
     "(default 5) and the fastest kept. Reports median, p99, max and the work\n"
-    "counts (tree nodes, halfspace tests, QP iterations).\n";
+    "counts (tree nodes, halfspace tests, QP iterations).\n"
+    "  --plot FILE   histogram and CDF of both times per point (gnuplot; .png or .svg)\n";
 
 }  // namespace
 
 int RunBench(const Argv& argv) {
-  Args a(argv, {"table", "points", "random", "seed", "repeat"}, {"json"});
+  Args a(argv, {"table", "points", "random", "seed", "repeat", "plot"}, {"json"});
   if (a.Has("help")) return std::fputs(kBenchHelp, stdout), 0;
+  const std::string plot_file = a.String("plot", "");
+  if (!plot_file.empty()) {
+    const std::string ext = std::filesystem::path(plot_file).extension().string();
+    if (ext != ".png" && ext != ".svg") throw UsageError("--plot must end in .png or .svg");
+  }
   const std::string path = a.String("table");
   const auto t0 = Clock::now();
   const regions::Table t = regions::LoadTable(path);
@@ -482,6 +515,14 @@ int RunBench(const Argv& argv) {
             {"load_us", load_us},
             {"table_bytes", t.PayloadBytes()},
             {"regions", t.num_regions()}};
+  if (!plot_file.empty()) {
+    char title[256];
+    std::snprintf(title, sizeof title, "%s: %zu points, hit rate %.3f (explicit: lookup only; misses fall back to the QP)",
+                  t.scenario.c_str(), pts.size(), hit_rate);
+    const plot::PlotResult pr = PlotTimings(te, tq, title, plot_file);
+    if (!pr.ok) throw std::runtime_error("--plot: " + pr.message);
+    j["plot"] = pr.png_path;
+  }
   if (a.Flag("json")) {
     std::cout << j.dump(2) << "\n";
   } else {

@@ -19,6 +19,8 @@ int RunBuild(const Argv& args);
 int RunMpqp(const Argv& args);
 int RunEval(const Argv& args);
 int RunInspect(const Argv& args);
+/// `empc inspect TABLE --slice ...` (cmd_inspect_slice.cc).
+int RunInspectSlice(const Argv& args);
 int RunBench(const Argv& args);
 int RunCompare(const Argv& args);
 int RunCertify(const Argv& args);
