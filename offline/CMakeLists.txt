@@ -32,6 +32,7 @@ add_library(empc_offline
   src/table_builder.cc
   src/explicit_builder.cc
   src/partition_slice.cc
+  src/tuning.cc
   ${EMPC_EMBEDDED_SCENARIOS}
 )
 add_library(empc::offline ALIAS empc_offline)

@@ -11,6 +11,7 @@ add_executable(empc
   empc/cmd_explicit.cc
   empc/cmd_inspect_slice.cc
   empc/timing_plot.cc
+  empc/cmd_tune.cc
   empc/cmd_compare.cc
   empc/cmd_certify.cc
   empc/cmd_model_study.cc

@@ -24,6 +24,7 @@ int RunInspectSlice(const Argv& args);
 int RunBench(const Argv& args);
 int RunCompare(const Argv& args);
 int RunCertify(const Argv& args);
+int RunTune(const Argv& args);
 /// `empc model trim-study`, `empc model figures` (cmd_model_study.cc).
 int RunModelTrimStudy(const Argv& args);
 int RunModelFigures(const Argv& args);

@@ -25,6 +25,8 @@ const Command kCommands[] = {
     {"bench", "explicit lookup vs online QP timing on the same points", empc::cli::RunBench},
     {"compare", "largest differences between two closed-loop trajectories", empc::cli::RunCompare},
     {"certify", "exact rational certification of a table's regions", empc::cli::RunCertify},
+    {"tune", "tune Q, R, sigma0 of a scenario on the nonlinear closed loop (NLopt)",
+     empc::cli::RunTune},
 };
 
 void PrintUsage(std::FILE* out) {
