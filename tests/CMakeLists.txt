@@ -58,6 +58,7 @@ empc_add_gtest(offline_explicit_equivalence_test SOURCES offline/explicit_equiva
 # ---- seeing and tuning (issue 7) ----------------------------------------------
 empc_add_gtest(offline_partition_slice_test SOURCES offline/partition_slice_test.cc
                LIBS empc::offline LABELS explicit)
+empc_add_gtest(offline_tuning_test SOURCES offline/tuning_test.cc LIBS empc::offline)
 
 # ---- online -----------------------------------------------------------------
 # Unit tests + allocation proof: the solver sources are compiled into the test
@@ -125,6 +126,15 @@ if(EMPC_BUILD_TOOLS)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_explicit_test.sh $<TARGET_FILE:empc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data)
   set_tests_properties(cli_explicit_test PROPERTIES LABELS explicit TIMEOUT 900)
+  add_test(NAME cli_see_test
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_see_test.sh $<TARGET_FILE:empc>
+                   ${CMAKE_CURRENT_SOURCE_DIR}/data)
+  set_tests_properties(cli_see_test PROPERTIES LABELS explicit TIMEOUT 600)
+  # docs/cli.md against every command's --help (data: cli_reference_commands.txt).
+  add_test(NAME cli_reference_test
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_reference_test.sh $<TARGET_FILE:empc>
+                   ${PROJECT_SOURCE_DIR}/docs/cli.md
+                   ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_reference_commands.txt)
 endif()
 
 # ---- install + find_package consumer ----------------------------------------

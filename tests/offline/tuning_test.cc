@@ -11,13 +11,13 @@ namespace {
 TEST(Tuning, BrysonRuleScaledToTheGivenR) {
   Eigen::VectorXd Q;
   Eigen::Vector2d R;
-  BrysonMaxima m;  // 0.2 rad, 1 rad/s, 0.1 rad s, 2.5 V
+  BrysonMaxima m;  // 0.1 rad, 0.2 rad/s, 0.1 rad s, 2.5 V
   BrysonWeights(m, 8.0, &Q, &R);
   // 1/du^2 = 0.16 scaled to 8: factor 50.
   EXPECT_DOUBLE_EQ(R(0), 8.0);
   EXPECT_DOUBLE_EQ(R(1), 8.0);
-  EXPECT_NEAR(Q(0), 50 / 0.04, 1e-9);
-  EXPECT_NEAR(Q(2), 50.0, 1e-12);
+  EXPECT_NEAR(Q(0), 50 / 0.01, 1e-9);
+  EXPECT_NEAR(Q(2), 50 / 0.04, 1e-9);
   EXPECT_NEAR(Q(6), 50 / 0.01, 1e-9);
   EXPECT_EQ(Q(4), 0.0);
   EXPECT_EQ(Q(5), 0.0);

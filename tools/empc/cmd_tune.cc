@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // empc tune SCENARIO: Bryson start, then NLopt (derivative-free, bounded) on
 // the nonlinear closed loop; result written as a scenario file.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -18,17 +19,18 @@ using nlohmann::json;
 
 const char* kTuneHelp =
     "usage: empc tune SCENARIO [--out FILE] [--max-evals K] [--algorithm A] [--duration S]\n"
-    "                 [--horizon N] [--name NAME] [--quiet] [--json]\n\n"
+    "                 [--horizon N] [--bryson A,W,I,U] [--name NAME] [--quiet] [--json]\n\n"
     "Tunes the diagonal of Q, R and sigma0 of a scenario's MPC on the nonlinear\n"
-    "closed loop (online MPC). Start: Bryson's rule with maxima 0.2 rad (angles),\n"
-    "1 rad/s (rates), 0.1 rad s (integrators), 2.5 V (inputs), scaled to the\n"
-    "scenario's R; then a bounded derivative-free NLopt search in log space\n"
+    "closed loop (online MPC). Start: Bryson's rule (Q_ii = 1/max_i^2, R = 1/du_max^2,\n"
+    "scaled to the scenario's R) with maxima 0.1 rad (angles), 0.2 rad/s (rates),\n"
+    "0.1 rad s (integrators), 2.5 V (inputs); then a bounded derivative-free NLopt search in log space\n"
     "(+-2 decades, |sigma0| <= 1.5). Objective (docs/tuning.md):\n"
     "  J = IAE_pitch + IAE_yaw + 5 overshoot + 0.1 s_saturated\n"
     "      + 10 max(0, 0.02 - clearance) [+ 100 + 1e4 v if violation v > 1e-3]\n"
     "Progress and the best point so far go to stderr.\n"
     "  --out FILE        tuned scenario (same schema as scenarios/*.json; default tuned.json)\n"
     "  --max-evals K     closed-loop simulations (default 80)\n"
+    "  --bryson A,W,I,U  Bryson maxima: angle [rad], rate [rad/s], integrator [rad s], input [V]\n"
     "  --algorithm A     bobyqa (default) | cobyla | neldermead | sbplx\n"
     "  --duration S      simulated time per evaluation (default: the scenario's)\n"
     "  --horizon N       prediction horizon during tuning (the file keeps the scenario's)\n"
@@ -63,7 +65,8 @@ offline::OptimizeAlgorithm Algorithm(const std::string& a) {
 }  // namespace
 
 int RunTune(const Argv& argv) {
-  Args a(argv, {"out", "max-evals", "algorithm", "duration", "horizon", "name"}, {"quiet", "json"});
+  Args a(argv, {"out", "max-evals", "algorithm", "duration", "horizon", "name", "bryson"},
+         {"quiet", "json"});
   if (a.Has("help")) return std::fputs(kTuneHelp, stdout), 0;
   if (a.positional().size() != 1) throw UsageError("expected exactly one SCENARIO");
   const std::string source = a.positional()[0];
@@ -78,6 +81,18 @@ int RunTune(const Argv& argv) {
   const int file_horizon = s.mpc.horizon;
   s.mpc.horizon = static_cast<int>(a.Integer("horizon", s.mpc.horizon, 1, 500));
   const std::string name = a.String("name", s.name + "-tuned");
+  if (a.Has("bryson")) {
+    std::vector<double> v;
+    std::string tok;
+    for (char c : a.String("bryson") + ",") {
+      if (c != ',') { tok += c; continue; }
+      v.push_back(ParseFiniteDouble(tok, "--bryson"));
+      tok.clear();
+    }
+    if (v.size() != 4 || *std::min_element(v.begin(), v.end()) <= 0)
+      throw UsageError("--bryson takes four positive maxima ANGLE,RATE,INTEGRATOR,INPUT");
+    o.maxima = {v[0], v[1], v[2], v[3]};
+  }
   if (!a.Flag("quiet"))
     o.progress = [](const offline::TuneProgress& p) {
       std::fprintf(stderr,

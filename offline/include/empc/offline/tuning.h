@@ -31,8 +31,8 @@ namespace empc::offline {
 
 /// Largest acceptable deviations for Bryson's rule.
 struct BrysonMaxima {
-  double angle = 0.2;        ///< pitch, yaw [rad]
-  double rate = 1.0;         ///< pitch, yaw rates [rad/s]
+  double angle = 0.1;        ///< pitch, yaw [rad]
+  double rate = 0.2;         ///< pitch, yaw rates [rad/s]
   double integrator = 0.1;   ///< sigma (integral of r - y) [rad s]
   double input = 2.5;        ///< du [V]
 };

@@ -1,0 +1,86 @@
+#!/usr/bin/env bash
+# CLI contract of the seeing-and-tuning commands (issue 7): inspect --slice,
+# bench --plot, tune. Usage: cli_see_test.sh EMPC DATA_DIR
+set -u
+EMPC="$1"; DATA="$2"
+W=$(mktemp -d)
+trap 'rm -rf "$W"' EXIT
+fail=0
+run() { # want, command...
+  local want="$1"; shift
+  "$@" >"$W/out" 2>"$W/err"; local rc=$?
+  if [ "$rc" != "$want" ]; then echo "FAIL ($*): exit $rc, wanted $want: $(tail -2 "$W/err")"; fail=1; return 1; fi
+  if [ "$want" != 0 ] && [ "$(grep -c . "$W/err")" != 1 ]; then echo "FAIL ($*): error not one line"; cat "$W/err"; fail=1; return 1; fi
+  echo "ok   $*"
+}
+py() { python3 - "$@" || { echo "FAIL python check $*"; fail=1; }; }
+nonempty() { [ -s "$1" ] || { echo "FAIL: $1 missing or empty"; fail=1; }; }
+
+# Known 2D table: z = clip(-theta, -1, 1), 9 rectangles covering [-2, 2]^2.
+run 0 "$EMPC" mpqp solve "$DATA/mpqp_box_clip.json" --out "$W/clip.empc" --quiet
+run 0 "$EMPC" inspect "$W/clip.empc" --slice 0,1 --out "$W/clip.png" --json
+nonempty "$W/clip.png"
+head -c 8 "$W/clip.png" | od -An -c | grep -q 'P   N   G' || { echo "FAIL: clip.png is not a PNG"; fail=1; }
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["regions_on_slice"] == 9 and abs(d["covered_area"] - 16) < 1e-12 and abs(d["box_area"] - 16) < 1e-12, d
+assert abs(sum(p["area"] for p in d["polygons"]) - 16) < 1e-12
+assert (d["affine"], d["partly_saturated"], d["saturated"]) == (1, 4, 4), d
+PY
+run 0 "$EMPC" inspect "$W/clip.empc" --slice theta1,theta0 --out "$W/clip.svg"
+nonempty "$W/clip.svg"
+grep -q '<svg' "$W/clip.svg" || { echo "FAIL: clip.svg is not SVG"; fail=1; }
+# Plain inspect is unchanged.
+run 0 "$EMPC" inspect "$W/clip.empc" --json
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["regions"] == 9 and "polygons" not in d
+PY
+# Bad dimensions / section points / outputs: one-line usage errors.
+run 2 "$EMPC" inspect "$W/clip.empc" --slice 0,0 --out "$W/x.png"
+run 2 "$EMPC" inspect "$W/clip.empc" --slice 0,2 --out "$W/x.png"
+run 2 "$EMPC" inspect "$W/clip.empc" --slice 0 --out "$W/x.png"
+run 2 "$EMPC" inspect "$W/clip.empc" --slice 0,yaw --out "$W/x.png"
+run 2 "$EMPC" inspect "$W/clip.empc" --slice 0,1 --out "$W/x.pdf"
+run 2 "$EMPC" inspect "$W/clip.empc" --slice 0,1 --at 1 --out "$W/x.png"
+run 2 "$EMPC" inspect "$W/clip.empc" --at 1,1
+run 2 "$EMPC" inspect "$W/clip.empc" --slice 0,1
+run 1 "$EMPC" inspect "$W/clip.empc" --slice 0,1 --trajectory "$W/none.csv" --out "$W/x.png"
+
+# MPC table with a closed-loop trajectory overlay, and bench --plot.
+run 0 "$EMPC" build --scenario paper-case2 --horizon 3 --out "$W/c2.empc" --quiet
+run 0 "$EMPC" sim --scenario paper-case2 --horizon 3 --duration 10 --controller online --out "$W/on" --no-plot --no-unconstrained
+run 0 "$EMPC" inspect "$W/c2.empc" --slice dpsi,dphi --trajectory "$W/on/trajectory.csv" --out "$W/c2.png" --json
+nonempty "$W/c2.png"
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["regions_on_slice"] > 0 and d["trajectory_points"] == 500, d["trajectory_points"]
+assert 0 < d["covered_area"] <= d["box_area"] * (1 + 1e-12)
+PY
+printf 'k,t\n0,0\n' > "$W/bad.csv"
+run 1 "$EMPC" inspect "$W/c2.empc" --slice 0,1 --trajectory "$W/bad.csv" --out "$W/x.png"
+run 0 "$EMPC" bench --table "$W/c2.empc" --random 100 --repeat 1 --plot "$W/bench.png" --json
+nonempty "$W/bench.png"
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["plot"].endswith("bench.png") and d["points"] > 100
+PY
+run 2 "$EMPC" bench --table "$W/c2.empc" --plot "$W/bench.jpg"
+
+# A tiny tuning run; the result loads as a scenario.
+run 0 "$EMPC" tune paper-case2 --horizon 5 --duration 4 --max-evals 4 --out "$W/tuned.json" --json
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["evaluations"] >= 2 and d["best"]["terms"]["objective"] <= d["start"]["terms"]["objective"], d
+PY
+grep -q 'eval   1' "$W/err" || { echo "FAIL: tune printed no progress"; fail=1; }
+run 0 "$EMPC" sim --scenario "$W/tuned.json" --horizon 5 --duration 2 --out "$W/tuned_sim" --no-plot --no-unconstrained
+run 2 "$EMPC" tune paper-case2 --algorithm simplex
+run 1 "$EMPC" tune "$W/none.json"
+for c in inspect bench tune; do run 0 "$EMPC" $c --help; done
+exit $fail
