@@ -22,10 +22,10 @@ for k in 1 2 3; do
   cp "$W/case$k/plot.png" "$F/paper-case$k.png"
 done
 
-# Sections of the default tables (N = 20, default budget) with the closed loop.
-# case 1: pitch/yaw errors; case 2: yaw error vs yaw integrator (the
-# obstacle side); case 3: pitch error vs pitch rate.
-slices=("1 dpsi,dphi" "2 dphi,sigma_phi" "3 dpsi,dpsidot")
+# Sections of the default tables (N = 20, default budget) in the pitch/yaw
+# error plane (the output constraints of cases 2 and 3 are visible as the
+# edge of the feasible set), with the closed loop projected on them.
+slices=("1 dpsi,dphi" "2 dpsi,dphi" "3 dpsi,dphi")
 for entry in "${slices[@]}"; do
   set -- $entry
   k=$1; dims=$2
