@@ -4,7 +4,7 @@
 # three default-budget table builds of ~2 min each dominate)
 #   model:     fig3_equilibrium_speeds, fig4_tail_speed_contour, trim_study_map (docs/model.md)
 #   online:    paper-case{1,2,3} (docs/online-mpc.md, README)
-#   explicit:  slice-case{1,2,3}-*.png partition sections with the closed loop,
+#   explicit:  slice-case{1,2,3}-*.png, slice-case1-sample800.png partition sections with the closed loop,
 #              bench-case1.png timing histogram/CDF (docs/guide.md)
 #   tuning:    tuned-case{1,2,3}.png closed loops of scenarios/tuned/*.json (docs/tuning.md)
 # Tuning itself is not rerun here (tens of minutes); see docs/tuning.md.
@@ -33,6 +33,9 @@ for entry in "${slices[@]}"; do
   $EMPC inspect "$W/paper-case$k.empc" --slice "$dims" --trajectory "$W/case$k/trajectory.csv" \
         --out "$F/slice-case$k-${dims/,/-}.png"
 done
+# The section the closed loop crosses at t = 16 s (sample 800, just after a step).
+$EMPC inspect "$W/paper-case1.empc" --slice dpsi,dphi --trajectory "$W/case1/trajectory.csv" \
+      --at-sample 800 --out "$F/slice-case1-sample800.png"
 $EMPC bench --table "$W/paper-case1.empc" --plot "$F/bench-case1.png"
 
 for k in 1 2 3; do

@@ -60,6 +60,17 @@ d = json.load(open(sys.argv[1]))
 assert d["regions_on_slice"] > 0 and d["trajectory_points"] == 500, d["trajectory_points"]
 assert 0 < d["covered_area"] <= d["box_area"] * (1 + 1e-12)
 PY
+run 0 "$EMPC" inspect "$W/c2.empc" --slice 0,1 --trajectory "$W/on/trajectory.csv" --at-sample 250 --out "$W/c2k.svg" --json
+nonempty "$W/c2k.svg"
+python3 - "$W/out" "$W/on/trajectory.csv" <<'PY' || { echo "FAIL at-sample check"; fail=1; }
+import csv, json, sys
+d = json.load(open(sys.argv[1]))
+row = list(csv.DictReader(open(sys.argv[2])))[250]
+assert d["at_sample"] == 250, d["at_sample"]
+assert abs(d["at"][6] - float(row["sigma_psi"])) < 1e-12 and abs(d["at"][3] - float(row["phidot"])) < 1e-12, d["at"]
+PY
+run 2 "$EMPC" inspect "$W/c2.empc" --slice 0,1 --at-sample 5 --out "$W/x.png"
+run 2 "$EMPC" inspect "$W/c2.empc" --slice 0,1 --trajectory "$W/on/trajectory.csv" --at-sample 500 --out "$W/x.png"
 printf 'k,t\n0,0\n' > "$W/bad.csv"
 run 1 "$EMPC" inspect "$W/c2.empc" --slice 0,1 --trajectory "$W/bad.csv" --out "$W/x.png"
 run 0 "$EMPC" bench --table "$W/c2.empc" --random 100 --repeat 1 --plot "$W/bench.png" --json

@@ -326,7 +326,8 @@ namespace {
 
 const char* kInspectHelp =
     "usage: empc inspect TABLE [--json]\n"
-    "       empc inspect TABLE --slice D1,D2 [--at THETA] [--trajectory FILE] --out FILE.png|svg [--json]\n\n"
+    "       empc inspect TABLE --slice D1,D2 [--at THETA | --at-sample K] [--trajectory FILE]\n"
+    "                          --out FILE.png|svg [--json]\n\n"
     "Counts, sizes, tree depth, parameter domain and metadata of a table.\n\n"
     "With --slice: a 2D section of the partition, drawn with gnuplot. Components\n"
     "D1, D2 of theta are free (index 0..p-1 or, for MPC tables, a name: dpsi dphi\n"
@@ -338,6 +339,7 @@ const char* kInspectHelp =
     "  --at THETA          p comma-separated numbers: the fixed components (free ones\n"
     "                      ignored); default 0 where the domain contains\n"
     "                      it, else the domain's centre\n"
+    "  --at-sample K       section through the trajectory's theta at sample K (0-based)\n"
     "  --trajectory FILE   overlay an empc sim trajectory.csv, projected on the section\n"
     "                      (theta = [x - x_e; sigma; r - y_e]; MPC tables)\n"
     "  --out FILE          FILE.png or FILE.svg\n"
@@ -346,10 +348,10 @@ const char* kInspectHelp =
 }  // namespace
 
 int RunInspect(const Argv& argv) {
-  Args a(argv, {"slice", "at", "trajectory", "out"}, {"json"});
+  Args a(argv, {"slice", "at", "at-sample", "trajectory", "out"}, {"json"});
   if (a.Has("help")) return std::fputs(kInspectHelp, stdout), 0;
   if (a.Has("slice")) return RunInspectSlice(argv);
-  for (const char* o : {"at", "trajectory", "out"})
+  for (const char* o : {"at", "at-sample", "trajectory", "out"})
     if (a.Has(o)) throw UsageError(std::string("--") + o + " needs --slice");
   if (a.positional().size() != 1) throw UsageError("expected exactly one TABLE");
   const auto t0 = Clock::now();

@@ -118,7 +118,7 @@ const char* kSliceClass[3] = {"affine law", "one input saturated", "saturated (c
 }  // namespace
 
 int RunInspectSlice(const Argv& argv) {
-  Args a(argv, {"slice", "at", "trajectory", "out"}, {"json"});
+  Args a(argv, {"slice", "at", "at-sample", "trajectory", "out"}, {"json"});
   if (a.positional().size() != 1) throw UsageError("expected exactly one TABLE");
   const std::string out = a.String("out");
   const std::filesystem::path out_path(out);
@@ -144,7 +144,15 @@ int RunInspectSlice(const Argv& argv) {
     for (int k = 0; k < p; ++k) at[k] = ParseFiniteDouble(v[k], "--at[" + std::to_string(k) + "]");
   }
   std::vector<std::vector<double>> traj;
+  if (a.Has("at-sample") && !a.Has("trajectory")) throw UsageError("--at-sample needs --trajectory");
+  if (a.Has("at-sample") && a.Has("at")) throw UsageError("give --at or --at-sample, not both");
   if (a.Has("trajectory")) traj = TrajectoryTheta(a.String("trajectory"), t);
+  long at_sample = -1;
+  if (a.Has("at-sample")) {
+    if (traj.empty()) throw std::runtime_error(a.String("trajectory") + ": no samples");
+    at_sample = a.Integer("at-sample", 0, 0, static_cast<long>(traj.size()) - 1);
+    at = traj[at_sample];  // the section through the closed loop's theta at sample K
+  }
 
   offline::PartitionSlice s;
   try {
@@ -205,9 +213,20 @@ int RunInspectSlice(const Argv& argv) {
     start.style = "points";
     start.label = "start";
     start.color = "#d00000";
+    start.point_size = 1.2;
     start.x = {traj.front()[dx]};
     start.y = {traj.front()[dy]};
     panel.series = {line, start};
+    if (at_sample >= 0) {
+      plot::Series here;
+      here.style = "points";
+      here.label = "sample " + std::to_string(at_sample) + " (section point)";
+      here.color = "#0000d0";
+      here.point_size = 1.6;
+      here.x = {traj[at_sample][dx]};
+      here.y = {traj[at_sample][dy]};
+      panel.series.push_back(here);
+    }
   }
   fig.panels.push_back(std::move(panel));
   const std::string dir = out_path.has_parent_path() ? out_path.parent_path().string() : ".";
@@ -226,6 +245,7 @@ int RunInspectSlice(const Argv& argv) {
     json j = {{"dims", {dx, dy}},
               {"names", {names[dx], names[dy]}},
               {"at", at},
+              {"at_sample", at_sample >= 0 ? json(at_sample) : json(nullptr)},
               {"box", {{"x", {s.x_min, s.x_max}}, {"y", {s.y_min, s.y_max}}}},
               {"box_area", box},
               {"covered_area", s.covered_area},

@@ -127,7 +127,7 @@ bool WriteGrid(const GridField& g, const fs::path& file, std::string* err) {
 
 std::string SeriesStyle(const Series& s) {
   std::string st = "with " + s.style;
-  if (s.style == "points" || s.style == "linespoints") st += " pt 7 ps 0.5";
+  if (s.style == "points" || s.style == "linespoints") st += " pt 7 ps " + Num(s.point_size);
   if (s.style != "points") st += " lw " + Num(s.width);
   if (s.dashed) st += " dt 2";
   if (!s.color.empty()) st += " lc rgb " + Quote(s.color);

@@ -27,6 +27,7 @@ struct Series {
   std::string color;           ///< "#rrggbb"; empty = gnuplot's default cycle
   double width = 1.5;
   bool dashed = false;
+  double point_size = 0.5;     ///< for "points" / "linespoints"
 };
 
 /// Horizontal reference line y = value across the panel (dashed by default).
