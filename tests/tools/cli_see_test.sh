@@ -91,6 +91,17 @@ assert d["evaluations"] >= 2 and d["best"]["terms"]["objective"] <= d["start"]["
 PY
 grep -q 'eval   1' "$W/err" || { echo "FAIL: tune printed no progress"; fail=1; }
 run 0 "$EMPC" sim --scenario "$W/tuned.json" --horizon 5 --duration 2 --out "$W/tuned_sim" --no-plot --no-unconstrained
+# Hard requirement: pitch >= -0.45 is violated from the rest state (-0.537)
+# whatever the weights: exit 1 with a one-line reason, file still written.
+python3 - "$DATA/../../scenarios/paper-case2.json" "$W/tight.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1])); s["name"] = "tight"
+s["output_constraints"] = [{"output": "pitch", "min": -0.45}]
+json.dump(s, open(sys.argv[2], "w"))
+PY
+run 1 "$EMPC" tune "$W/tight.json" --horizon 5 --duration 4 --max-evals 3 --quiet --out "$W/tight_tuned.json"
+grep -q "output-constraint" "$W/err" || { echo "FAIL: infeasible tune not explained"; fail=1; }
+nonempty "$W/tight_tuned.json"
 run 2 "$EMPC" tune paper-case2 --algorithm simplex
 run 1 "$EMPC" tune "$W/none.json"
 for c in inspect bench tune; do run 0 "$EMPC" $c --help; done

@@ -27,7 +27,8 @@ const char* kTuneHelp =
     "(+-2 decades, |sigma0| <= 1.5). Objective (docs/tuning.md):\n"
     "  J = IAE_pitch + IAE_yaw + 5 overshoot + 0.1 s_saturated\n"
     "      + 10 max(0, 0.02 - clearance) [+ 100 + 1e4 v if violation v > 1e-3]\n"
-    "Progress and the best point so far go to stderr.\n"
+    "Progress and the best point so far go to stderr. Exits 1 (after writing the\n"
+    "file) when no evaluated point meets the 1e-3 output-constraint requirement.\n"
     "  --out FILE        tuned scenario (same schema as scenarios/*.json; default tuned.json)\n"
     "  --max-evals K     closed-loop simulations (default 80)\n"
     "  --bryson A,W,I,U  Bryson maxima: angle [rad], rate [rad/s], integrator [rad s], input [V]\n"
@@ -132,6 +133,13 @@ int RunTune(const Argv& argv) {
             {"start", {{"weights", WeightsJson(r.start)}, {"terms", TermsJson(r.start_terms)}}},
             {"best", {{"weights", WeightsJson(r.best)}, {"terms", TermsJson(r.best_terms)}}},
             {"given", {{"weights", WeightsJson(s)}, {"terms", TermsJson(given)}}}};
+  if (!r.best_terms.feasible) {
+    // The hard requirement failed everywhere the search went: say so with
+    // a non-zero exit (the best point is still written for inspection).
+    if (a.Flag("json")) std::cout << j.dump(2) << "\n";
+    throw std::runtime_error("no evaluated point keeps the output-constraint violation <= 1e-3 (best " +
+                             std::to_string(r.best_terms.worst_violation) + "); best point written to " + out);
+  }
   if (a.Flag("json")) {
     std::cout << j.dump(2) << "\n";
   } else {
