@@ -1,7 +1,15 @@
 // SPDX-License-Identifier: MIT
+// GCC at -O1 (the sanitizer build) reports a false -Wmaybe-uninitialized in
+// std::pair inlined from CGAL's static filter (Epic_converter); the state of
+// the warning is taken where <utility> is first parsed, hence before every
+// include.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include "empc/offline/partition_slice.h"
 
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
+
 
 #include <algorithm>
 #include <cmath>
