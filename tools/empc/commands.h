@@ -19,9 +19,12 @@ int RunBuild(const Argv& args);
 int RunMpqp(const Argv& args);
 int RunEval(const Argv& args);
 int RunInspect(const Argv& args);
+/// `empc inspect TABLE --slice ...` (cmd_inspect_slice.cc).
+int RunInspectSlice(const Argv& args);
 int RunBench(const Argv& args);
 int RunCompare(const Argv& args);
 int RunCertify(const Argv& args);
+int RunTune(const Argv& args);
 /// `empc model trim-study`, `empc model figures` (cmd_model_study.cc).
 int RunModelTrimStudy(const Argv& args);
 int RunModelFigures(const Argv& args);
