@@ -2,7 +2,7 @@
 # S-function: loads a table file (empc::regions_io) and runs the explicit
 # controller (empc::online). C++ inside, a pure C interface outside (a C program linking the
 # static library is linked by CMake with the C++ driver).
-add_library(empc_deploy src/empc_online.cc)
+add_library(empc_deploy src/empc_online.cc src/c_export.cc)
 add_library(empc::deploy ALIAS empc_deploy)
 set_target_properties(empc_deploy PROPERTIES EXPORT_NAME deploy OUTPUT_NAME empc_deploy)
 target_include_directories(empc_deploy PUBLIC

@@ -111,6 +111,38 @@ if(EMPC_BUILD_TOOLS)
                        FIXTURES_REQUIRED deploy_c_api_table LABELS deploy)
 endif()
 
+# C export: `empc export` writes C99 sources at build time (a paper-case1
+# N = 3 table built here, and the committed golden table); they compile as C
+# with -std=c99 -pedantic -Werror into a C++ driver that checks them against
+# online::Locate / EvaluateLaw.
+if(EMPC_BUILD_TOOLS)
+  set(gen ${CMAKE_CURRENT_BINARY_DIR}/c_export)
+  set(mpc_table ${gen}/case1_n3.empc)
+  set(golden_table ${CMAKE_CURRENT_SOURCE_DIR}/data/table_v1.empc)
+  add_custom_command(OUTPUT ${mpc_table}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${gen}
+    COMMAND $<TARGET_FILE:empc> build --scenario paper-case1 --horizon 3 --max-seconds 60
+            --threads 1 --out ${mpc_table} --quiet
+    DEPENDS empc COMMENT "Building the paper-case1 N = 3 table for the C export test")
+  set(export_sources)
+  foreach(spec "xd;${mpc_table};" "xf;${mpc_table};--float" "xg;${golden_table};")
+    list(GET spec 0 prefix)
+    list(GET spec 1 table)
+    list(GET spec 2 precision)
+    add_custom_command(OUTPUT ${gen}/${prefix}.c ${gen}/${prefix}.h
+      COMMAND $<TARGET_FILE:empc> export ${table} --c ${gen} --prefix ${prefix} ${precision}
+      DEPENDS empc ${table} COMMENT "empc export ${prefix}")
+    list(APPEND export_sources ${gen}/${prefix}.c)
+  endforeach()
+  set_source_files_properties(${export_sources} PROPERTIES
+    COMPILE_OPTIONS "-std=c99;-Wall;-Wextra;-Werror;-pedantic")
+  empc_add_gtest(deploy_c_export_test SOURCES deploy/c_export_test.cc ${export_sources}
+                 LIBS empc::online empc::regions_io LABELS deploy)
+  target_include_directories(deploy_c_export_test PRIVATE ${gen})
+  target_compile_definitions(deploy_c_export_test PRIVATE
+    EMPC_EXPORT_MPC_TABLE="${mpc_table}" EMPC_EXPORT_GOLDEN_TABLE="${golden_table}")
+endif()
+
 # ---- tools / CLI ------------------------------------------------------------
 if(EMPC_BUILD_TOOLS)
   add_test(NAME cli_model_test

@@ -22,6 +22,7 @@ int RunInspect(const Argv& args);
 int RunBench(const Argv& args);
 int RunCompare(const Argv& args);
 int RunCertify(const Argv& args);
+int RunExport(const Argv& args);
 /// `empc model trim-study`, `empc model figures` (cmd_model_study.cc).
 int RunModelTrimStudy(const Argv& args);
 int RunModelFigures(const Argv& args);

@@ -25,6 +25,7 @@ const Command kCommands[] = {
     {"bench", "explicit lookup vs online QP timing on the same points", empc::cli::RunBench},
     {"compare", "largest differences between two closed-loop trajectories", empc::cli::RunCompare},
     {"certify", "exact rational certification of a table's regions", empc::cli::RunCertify},
+    {"export", "a table as dependency-free C99 source (--c DIR)", empc::cli::RunExport},
 };
 
 void PrintUsage(std::FILE* out) {
