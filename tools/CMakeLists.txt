@@ -12,6 +12,9 @@ add_executable(empc
   empc/cmd_compare.cc
   empc/cmd_certify.cc
   empc/cmd_export.cc
+  empc/cmd_rt.cc
+  empc/cmd_plant.cc
+  empc/rt_io.cc
   empc/cmd_model_study.cc
   empc/gnuplot_plot.cc
 )

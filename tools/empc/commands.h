@@ -23,6 +23,8 @@ int RunBench(const Argv& args);
 int RunCompare(const Argv& args);
 int RunCertify(const Argv& args);
 int RunExport(const Argv& args);
+int RunRt(const Argv& args);
+int RunPlant(const Argv& args);
 /// `empc model trim-study`, `empc model figures` (cmd_model_study.cc).
 int RunModelTrimStudy(const Argv& args);
 int RunModelFigures(const Argv& args);

@@ -25,6 +25,8 @@ const Command kCommands[] = {
     {"bench", "explicit lookup vs online QP timing on the same points", empc::cli::RunBench},
     {"compare", "largest differences between two closed-loop trajectories", empc::cli::RunCompare},
     {"certify", "exact rational certification of a table's regions", empc::cli::RunCertify},
+    {"rt", "real-time loop at Ts against a plant process over UDP", empc::cli::RunRt},
+    {"plant", "the nonlinear plant as a UDP process (stand-in for the rig I/O)", empc::cli::RunPlant},
     {"export", "a table as dependency-free C99 source (--c DIR)", empc::cli::RunExport},
 };
 

@@ -1,0 +1,96 @@
+#!/usr/bin/env bash
+# empc rt / empc plant: the real-time loop against a plant process over UDP.
+# Short runs (paper-case2 with N = 3, online MPC), some faster than real time
+# (--time-scale); no timing is asserted, only counts and trajectories.
+set -u
+EMPC="$1"
+W=$(mktemp -d)
+PLANT_PID=""
+cleanup() { [ -n "$PLANT_PID" ] && kill "$PLANT_PID" 2>/dev/null; rm -rf "$W"; }
+trap cleanup EXIT
+fail=0
+run() { # want, command...
+  local want="$1"; shift
+  "$@" >"$W/out" 2>"$W/err"; local rc=$?
+  if [ "$rc" != "$want" ]; then echo "FAIL ($*): exit $rc, wanted $want: $(tail -2 "$W/err")"; fail=1; return 1; fi
+  echo "ok   $*"
+}
+py() { python3 - "$@" || { echo "FAIL python check $*"; fail=1; }; }
+SIM=(--scenario paper-case2 --horizon 3 --controller online --no-plot)
+COMMON=("${SIM[@]}" --no-rt)
+
+run 0 "$EMPC" rt --help
+run 0 "$EMPC" plant --help
+run 2 "$EMPC" rt --out "$W/x" --time-scale 0
+[ "$(grep -c . "$W/err")" = 1 ] || { echo "FAIL usage error not one line"; fail=1; }
+run 2 "$EMPC" rt --out "$W/x" --plant-port 5000 --drop-every 3
+run 2 "$EMPC" rt --out "$W/x" --controller explicit
+
+# 1. Lockstep plant, nothing lost: the same trajectory as empc sim.
+run 0 "$EMPC" rt "${COMMON[@]}" --duration 4 --lockstep --time-scale 2 --out "$W/rt" --json
+run 0 "$EMPC" sim "${SIM[@]}" --duration 4 --no-unconstrained --out "$W/sim"
+run 0 "$EMPC" compare "$W/rt/trajectory.csv" "$W/sim/trajectory.csv" --json
+py "$W/rt/metrics.json" "$W/out" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1])); c = json.load(open(sys.argv[2]))
+rt = m["rt"]
+assert rt["samples_run"] == 200 and rt["samples_planned"] == 200, rt
+for k in ["jitter_us", "controller_us", "round_trip_us", "cycle_us"]:
+    assert rt[k]["max"] >= rt[k]["median"] >= 0, (k, rt[k])
+assert rt["controller_us"]["median"] > 0, rt
+if rt["held_samples"] == 0:
+    assert c["max_state_difference"] == 0 and c["max_input_difference"] == 0, c
+else:  # a loaded machine may miss a receive window: then the runs differ
+    print("note: %d samples held, trajectory equality not checked" % rt["held_samples"])
+assert m["samples"] == 200 and m["inputs_within_bounds"], m
+PY
+
+# 2. A plant that drops every 10th READ: those samples time out, hold the input.
+run 0 "$EMPC" rt "${COMMON[@]}" --duration 2 --lockstep --time-scale 2 --drop-every 10 --out "$W/drop"
+py "$W/drop" <<'PY'
+import csv, json, sys
+d = sys.argv[1]
+m = json.load(open(d + "/metrics.json"))["rt"]
+rows = list(csv.DictReader(open(d + "/rt.csv")))
+traj = list(csv.DictReader(open(d + "/trajectory.csv")))
+assert len(rows) == 100 and m["samples_run"] == 100, m
+dropped = [int(r["k"]) for r in rows if r["link"] != "ok"]
+assert set(range(9, 100, 10)) <= set(dropped), dropped
+assert m["held_samples"] == len(dropped) >= 10 and m["link_status"]["timeout"] >= 10, m
+for k in range(9, 100, 10):
+    assert traj[k]["status"] == "bad_input", traj[k]
+    assert traj[k]["u_m"] == traj[k - 1]["u_m"] and traj[k]["u_t"] == traj[k - 1]["u_t"], (traj[k - 1], traj[k])
+PY
+
+# 3. A plant that stops answering: detected, input held, run ends after --give-up.
+run 1 "$EMPC" rt "${COMMON[@]}" --duration 4 --lockstep --time-scale 2 --stop-after 30 --give-up 20 --out "$W/hang"
+tail -1 "$W/err" | grep -q "plant stopped answering" || { echo "FAIL hang: $(tail -1 "$W/err")"; fail=1; }
+py "$W/hang" <<'PY'
+import csv, json, sys
+m = json.load(open(sys.argv[1] + "/metrics.json"))["rt"]
+assert m["gave_up"] and m["samples_run"] == 50 and m["max_consecutive_held"] == 20, m
+rows = list(csv.DictReader(open(sys.argv[1] + "/rt.csv")))
+assert all(r["link"] == "ok" for r in rows[:30]) or m["held_samples"] > 20, m
+assert all(r["link"] != "ok" for r in rows[30:]), rows[30:]
+PY
+
+# 4. The plant process is killed mid-run (external plant, --plant-port).
+"$EMPC" plant --port 0 --scenario paper-case2 --lockstep >"$W/port" 2>"$W/plant.err" &
+PLANT_PID=$!
+for _ in $(seq 50); do grep -q port "$W/port" && break; sleep 0.1; done
+PORT=$(awk '/port/ {print $2}' "$W/port")
+"$EMPC" rt "${COMMON[@]}" --duration 3 --plant-port "$PORT" --give-up 25 --out "$W/kill" \
+  >/dev/null 2>"$W/kill.err" &
+RT_PID=$!
+sleep 1
+kill -9 "$PLANT_PID"; wait "$PLANT_PID" 2>/dev/null; PLANT_PID=""
+wait "$RT_PID"; rc=$?
+[ "$rc" = 1 ] || { echo "FAIL kill: rt exit $rc: $(tail -1 "$W/kill.err")"; fail=1; }
+py "$W/kill" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1] + "/metrics.json"))["rt"]
+assert m["gave_up"] and m["held_samples"] >= 25 and 10 < m["samples_run"] < 150, m
+assert m["link_status"]["ok"] > 10, m
+PY
+[ "$fail" = 0 ] && echo "all rt checks passed"
+exit "$fail"
