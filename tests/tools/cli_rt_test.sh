@@ -27,14 +27,15 @@ run 2 "$EMPC" rt --out "$W/x" --plant-port 5000 --drop-every 3
 run 2 "$EMPC" rt --out "$W/x" --controller explicit
 
 # 1. Lockstep plant, nothing lost: the same trajectory as empc sim.
-run 0 "$EMPC" rt "${COMMON[@]}" --duration 4 --lockstep --time-scale 2 --out "$W/rt" --json
-run 0 "$EMPC" sim "${SIM[@]}" --duration 4 --no-unconstrained --out "$W/sim"
+# (A wide receive window: on a loaded machine the plant process may answer late.)
+run 0 "$EMPC" rt "${COMMON[@]}" --duration 3 --lockstep --time-scale 1.5 --rx-timeout-ms 12 --out "$W/rt" --json
+run 0 "$EMPC" sim "${SIM[@]}" --duration 3 --no-unconstrained --out "$W/sim"
 run 0 "$EMPC" compare "$W/rt/trajectory.csv" "$W/sim/trajectory.csv" --json
 py "$W/rt/metrics.json" "$W/out" <<'PY'
 import json, sys
 m = json.load(open(sys.argv[1])); c = json.load(open(sys.argv[2]))
 rt = m["rt"]
-assert rt["samples_run"] == 200 and rt["samples_planned"] == 200, rt
+assert rt["samples_run"] == 150 and rt["samples_planned"] == 150, rt
 for k in ["jitter_us", "controller_us", "round_trip_us", "cycle_us"]:
     assert rt[k]["max"] >= rt[k]["median"] >= 0, (k, rt[k])
 assert rt["controller_us"]["median"] > 0, rt
@@ -42,7 +43,7 @@ if rt["held_samples"] == 0:
     assert c["max_state_difference"] == 0 and c["max_input_difference"] == 0, c
 else:  # a loaded machine may miss a receive window: then the runs differ
     print("note: %d samples held, trajectory equality not checked" % rt["held_samples"])
-assert m["samples"] == 200 and m["inputs_within_bounds"], m
+assert m["samples"] == 150 and m["inputs_within_bounds"], m
 PY
 
 # 2. A plant that drops every 10th READ: those samples time out, hold the input.

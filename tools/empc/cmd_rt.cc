@@ -64,7 +64,8 @@ const char* kHelp =
     "  --drop-every K    spawned plant drops every K-th READ (robustness test)\n"
     "  --stop-after K    spawned plant stops answering after K READs\n"
     "  --give-up K       end the run after K consecutive samples without state (default 50)\n"
-    "  --priority P      SCHED_FIFO priority (default 80); --no-rt: do not try\n"
+    "  --priority P      SCHED_FIFO priority of the loop and the spawned plant\n"
+    "                    (default 80); --no-rt: do not try\n"
     "  --json            print metrics.json to stdout as well\n";
 
 enum class Link { kOk, kTimeout, kRefused, kError };
@@ -212,6 +213,9 @@ int RunRt(const Argv& argv) {
     std::vector<std::string> args = {"empc", "plant", "--port", "0", "--scenario", scenario_arg,
                                      "--time-scale", scale, "--idle-timeout", "5"};
     if (a.Flag("lockstep")) args.push_back("--lockstep");
+    if (a.Flag("no-rt")) args.push_back("--no-rt");
+    args.push_back("--priority");
+    args.push_back(std::to_string(priority));
     for (const char* opt : {"drop-every", "stop-after"})
       if (a.Has(opt)) {
         args.push_back(std::string("--") + opt);
