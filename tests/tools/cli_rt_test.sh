@@ -69,7 +69,7 @@ tail -1 "$W/err" | grep -q "plant stopped answering" || { echo "FAIL hang: $(tai
 py "$W/hang" <<'PY'
 import csv, json, sys
 m = json.load(open(sys.argv[1] + "/metrics.json"))["rt"]
-assert m["gave_up"] and m["samples_run"] == 50 and m["max_consecutive_held"] == 20, m
+assert m["gave_up"] and m["samples_run"] == 50 and m["max_consecutive_unanswered"] == 20, m
 rows = list(csv.DictReader(open(sys.argv[1] + "/rt.csv")))
 assert all(r["link"] == "ok" for r in rows[:30]) or m["held_samples"] > 20, m
 assert all(r["link"] != "ok" for r in rows[30:]), rows[30:]

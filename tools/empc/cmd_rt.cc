@@ -8,7 +8,11 @@
 //   got it:  u_k = controller(x_k, r_k)         (status from the controller)
 //   missing: u_k = u_{k-1} held, integrator untouched (link status timeout)
 //   send WRITE k (u_k).
-// A sample whose WRITE leaves after t_{k+1} is a deadline miss.
+// A sample whose WRITE leaves after t_{k+1} is a deadline miss. A loop that
+// wakes up after t_{k+1} (the process was not scheduled for a whole period)
+// skips sample k: no exchange, input held, link status "overrun", counted as
+// a miss; this re-aligns the loop with the clock instead of running the late
+// samples back to back.
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
@@ -16,6 +20,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -68,13 +73,14 @@ const char* kHelp =
     "                    (default 80); --no-rt: do not try\n"
     "  --json            print metrics.json to stdout as well\n";
 
-enum class Link { kOk, kTimeout, kRefused, kError };
+enum class Link { kOk, kTimeout, kRefused, kError, kOverrun };
 const char* LinkName(Link l) {
   switch (l) {
     case Link::kOk: return "ok";
     case Link::kTimeout: return "timeout";
     case Link::kRefused: return "refused";
     case Link::kError: return "error";
+    case Link::kOverrun: return "overrun";
   }
   return "?";
 }
@@ -254,10 +260,15 @@ int RunRt(const Argv& argv) {
     empc_rt_packet pk{};
     pk.type = EMPC_RT_READ;
     pk.seq = static_cast<std::uint32_t>(k);
-    sock.Send(pk);
     empc_rt_packet in{};
-    for (;;) {
-      const auto rx = sock.ReceiveUntil(deadline + rx_timeout_ns, &in, nullptr, &invalid);
+    const bool overrun = wake > deadline + period_ns;
+    if (overrun) q.link = Link::kOverrun;
+    else sock.Send(pk);
+    // Woken late: the plant still gets up to rx_timeout, never past t_{k+1}.
+    const std::int64_t rx_until = std::max(deadline + rx_timeout_ns,
+                                           std::min(wake + rx_timeout_ns, deadline + period_ns));
+    while (!overrun) {
+      const auto rx = sock.ReceiveUntil(rx_until, &in, nullptr, &invalid);
       if (rx == rt::UdpSocket::Rx::kPacket) {
         if (in.type == EMPC_RT_STATE && in.seq == pk.seq) {
           q.link = Link::kOk;
@@ -292,8 +303,10 @@ int RunRt(const Argv& argv) {
       smp.control.u = held;
       smp.control.status = online::ControlStatus::kBadInput;
       if (first_held < 0) first_held = k;
-      if (consecutive == 0) streak = k;
-      max_consecutive = std::max(max_consecutive, ++consecutive);
+      if (!overrun) {  // the plant's silence, not our own lateness
+        if (consecutive == 0) streak = k;
+        max_consecutive = std::max(max_consecutive, ++consecutive);
+      }
     }
     smp.u = smp.control.u;
     empc_rt_packet w{};
@@ -302,10 +315,10 @@ int RunRt(const Argv& argv) {
     w.flags = q.link == Link::kOk ? 0u : EMPC_RT_FLAG_HELD;
     w.u[0] = smp.u(0);
     w.u[1] = smp.u(1);
-    sock.Send(w);
+    if (!overrun) sock.Send(w);
     const std::int64_t sent = rt::NowNs();
     q.cycle_us = static_cast<double>(sent - deadline) * 1e-3;
-    q.miss = sent > deadline + period_ns;
+    q.miss = overrun || sent > deadline + period_ns;
     result.samples.push_back(smp);
     rts.push_back(q);
     if (consecutive >= give_up) {
@@ -367,7 +380,7 @@ int RunRt(const Argv& argv) {
                    {"link_status", links},
                    {"held_samples", held_samples},
                    {"first_held_sample", first_held},
-                   {"max_consecutive_held", max_consecutive},
+                   {"max_consecutive_unanswered", max_consecutive},
                    {"late_packets", late},
                    {"invalid_datagrams", invalid},
                    {"deadline_misses", misses},
