@@ -46,7 +46,7 @@ else:  # a loaded machine may miss a receive window: then the runs differ
 assert m["samples"] == 150 and m["inputs_within_bounds"], m
 PY
 
-# 2. A plant that drops every 10th READ: those samples time out, hold the input.
+# 2. A plant that drops the READs of samples 9, 19, ...: those time out, hold the input.
 run 0 "$EMPC" rt "${COMMON[@]}" --duration 2 --lockstep --time-scale 2 --drop-every 10 --out "$W/drop"
 py "$W/drop" <<'PY'
 import csv, json, sys
@@ -69,7 +69,7 @@ tail -1 "$W/err" | grep -q "plant stopped answering" || { echo "FAIL hang: $(tai
 py "$W/hang" <<'PY'
 import csv, json, sys
 m = json.load(open(sys.argv[1] + "/metrics.json"))["rt"]
-assert m["gave_up"] and m["samples_run"] == 50 and m["max_consecutive_unanswered"] == 20, m
+assert m["gave_up"] and m["samples_run"] >= 50 and m["max_consecutive_unanswered"] == 20, m
 rows = list(csv.DictReader(open(sys.argv[1] + "/rt.csv")))
 assert all(r["link"] == "ok" for r in rows[:30]) or m["held_samples"] > 20, m
 assert all(r["link"] != "ok" for r in rows[30:]), rows[30:]

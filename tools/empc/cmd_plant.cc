@@ -30,8 +30,9 @@ const char* kHelp =
     "                    empc sim when nothing is lost). Default: wall clock, the\n"
     "                    input switches when its WRITE arrives\n"
     "  --time-scale F    model seconds per wall second (wall-clock mode), default 1\n"
-    "  --drop-every K    do not answer every K-th READ (test of the loop's timeout)\n"
-    "  --stop-after K    stop answering after K READs (a plant that hangs)\n"
+    "  --drop-every K    do not answer the READs of samples K-1, 2K-1, ... (test of\n"
+    "                    the loop's timeout)\n"
+    "  --stop-after K    stop answering from the READ of sample K on (a plant that hangs)\n"
     "  --idle-timeout S  exit when no packet came for S s (default 10; 0: never)\n"
     "  --priority P      SCHED_FIFO priority (default 80, with mlockall, where\n"
     "                    permitted: the rig I/O is real-time too); --no-rt: do not try\n"
@@ -147,10 +148,10 @@ int RunPlant(const Argv& argv) {
     }
     if (in.type == EMPC_RT_READ) {
       ++reads;
-      if (stop_after > 0 && reads > stop_after) {
+      if (stop_after > 0 && static_cast<long>(in.seq) >= stop_after) {
         silent = true;
         ++ignored;
-        std::fprintf(stderr, "empc plant: stopped answering after %ld READs (--stop-after)\n",
+        std::fprintf(stderr, "empc plant: stopped answering at sample %ld (--stop-after)\n",
                      stop_after);
         continue;
       }
@@ -166,7 +167,7 @@ int RunPlant(const Argv& argv) {
       }
       if (noisy)
         for (int i = 0; i < 6; ++i) measured(i) += s.plant.noise_std(i) * normal(noise_rng);
-      if (drop_every > 0 && reads % drop_every == 0) {
+      if (drop_every > 0 && (static_cast<long>(in.seq) + 1) % drop_every == 0) {
         ++dropped;
         continue;
       }
