@@ -141,6 +141,10 @@ if(EMPC_BUILD_TOOLS)
   target_include_directories(deploy_c_export_test PRIVATE ${gen})
   target_compile_definitions(deploy_c_export_test PRIVATE
     EMPC_EXPORT_MPC_TABLE="${mpc_table}" EMPC_EXPORT_GOLDEN_TABLE="${golden_table}")
+  add_test(NAME cli_export_test
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_export_test.sh $<TARGET_FILE:empc>
+                   ${CMAKE_CURRENT_SOURCE_DIR}/data ${CMAKE_C_COMPILER})
+  set_tests_properties(cli_export_test PROPERTIES LABELS deploy)
 endif()
 
 # ---- tools / CLI ------------------------------------------------------------
