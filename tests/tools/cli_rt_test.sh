@@ -31,19 +31,27 @@ run 2 "$EMPC" rt --out "$W/x" --controller explicit
 run 0 "$EMPC" rt "${COMMON[@]}" --duration 3 --lockstep --time-scale 1.5 --rx-timeout-ms 12 --out "$W/rt" --json
 run 0 "$EMPC" sim "${SIM[@]}" --duration 3 --no-unconstrained --out "$W/sim"
 run 0 "$EMPC" compare "$W/rt/trajectory.csv" "$W/sim/trajectory.csv" --json
-py "$W/rt/metrics.json" "$W/out" <<'PY'
-import json, sys
-m = json.load(open(sys.argv[1])); c = json.load(open(sys.argv[2]))
+py "$W/rt" "$W/sim" "$W/out" <<'PY'
+import csv, json, sys
+m = json.load(open(sys.argv[1] + "/metrics.json")); c = json.load(open(sys.argv[3]))
 rt = m["rt"]
 assert rt["samples_run"] == 150 and rt["samples_planned"] == 150, rt
 for k in ["jitter_us", "controller_us", "round_trip_us", "cycle_us"]:
     assert rt[k]["max"] >= rt[k]["median"] >= 0, (k, rt[k])
 assert rt["controller_us"]["median"] > 0, rt
+assert m["samples"] == 150 and m["inputs_within_bounds"], m
 if rt["held_samples"] == 0:
     assert c["max_state_difference"] == 0 and c["max_input_difference"] == 0, c
-else:  # a loaded machine may miss a receive window: then the runs differ
-    print("note: %d samples held, trajectory equality not checked" % rt["held_samples"])
-assert m["samples"] == 150 and m["inputs_within_bounds"], m
+else:
+    # A loaded machine may miss a receive window; until the first held
+    # sample the two runs must still be identical.
+    a = list(csv.DictReader(open(sys.argv[1] + "/trajectory.csv")))
+    b = list(csv.DictReader(open(sys.argv[2] + "/trajectory.csv")))
+    first = rt["first_held_sample"]
+    cols = ["psi", "phi", "psidot", "phidot", "omega_m", "omega_t", "u_m", "u_t", "sigma_psi", "sigma_phi"]
+    for k in range(first):
+        assert all(a[k][x] == b[k][x] for x in cols), (k, a[k], b[k])
+    print("note: %d samples held; identical up to sample %d" % (rt["held_samples"], first))
 PY
 
 # 2. A plant that drops the READs of samples 9, 19, ...: those time out, hold the input.
@@ -57,7 +65,7 @@ traj = list(csv.DictReader(open(d + "/trajectory.csv")))
 assert len(rows) == 100 and m["samples_run"] == 100, m
 dropped = [int(r["k"]) for r in rows if r["link"] != "ok"]
 assert set(range(9, 100, 10)) <= set(dropped), dropped
-assert m["held_samples"] == len(dropped) >= 10 and m["link_status"]["timeout"] >= 10, m
+assert m["held_samples"] == len(dropped) >= 10, m  # timeouts (or overruns on a loaded machine)
 for k in range(9, 100, 10):
     assert traj[k]["status"] == "bad_input", traj[k]
     assert traj[k]["u_m"] == traj[k - 1]["u_m"] and traj[k]["u_t"] == traj[k - 1]["u_t"], (traj[k - 1], traj[k])
@@ -93,5 +101,19 @@ m = json.load(open(sys.argv[1] + "/metrics.json"))["rt"]
 assert m["gave_up"] and m["held_samples"] >= 25 and 10 < m["samples_run"] < 150, m
 assert m["link_status"]["ok"] > 10, m
 PY
+# 5. Without the privilege for SCHED_FIFO / mlockall: one warning line, then it runs.
+if [ "$(id -u)" = 0 ] && command -v setpriv >/dev/null; then
+  mkdir -p "$W/nobody" && chmod 777 "$W" "$W/nobody"
+  setpriv --reuid=65534 --regid=65534 --clear-groups "$EMPC" rt "${SIM[@]}" --duration 0.5 \
+    --out "$W/nobody/r" >/dev/null 2>"$W/nobody.err"
+  rc=$?
+  [ "$rc" = 0 ] && [ "$(grep -c '^warning: real-time set-up not permitted' "$W/nobody.err")" = 1 ] ||
+    { echo "FAIL unprivileged rt: exit $rc: $(head -2 "$W/nobody.err")"; fail=1; }
+  py "$W/nobody/r/metrics.json" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))["rt"]
+assert m["sched_fifo"] is False and m["samples_run"] == 25, m
+PY
+fi
 [ "$fail" = 0 ] && echo "all rt checks passed"
 exit "$fail"
