@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -145,6 +146,11 @@ void ReapPlant(pid_t pid, int ms) {
   waitpid(pid, nullptr, 0);
 }
 
+// SIGINT / SIGTERM end the run after the current sample; the outputs are
+// still written.
+volatile std::sig_atomic_t g_interrupted = 0;
+extern "C" void OnSignal(int) { g_interrupted = 1; }
+
 json StatsJson(std::vector<double> v) {
   const offline::TimingStats s = offline::ComputeStats(std::move(v));
   return {{"median", s.median}, {"p99", s.p99}, {"max", s.max}, {"mean", s.mean}};
@@ -193,6 +199,9 @@ int RunRt(const Argv& argv) {
   std::string error;
   if (controller == "explicit") {
     table = std::make_unique<regions::Table>(regions::LoadTable(a.String("table")));
+    if (table->scenario != s.name)
+      std::fprintf(stderr, "warning: table was built for scenario '%s', running '%s'\n",
+                   table->scenario.c_str(), s.name.c_str());
     if (!explicit_ctl.Setup(*table, {}, &error))
       throw std::runtime_error("explicit controller set-up failed: " + error);
     if (std::abs(table->controller.sampling_time - Ts) > 1e-12)
@@ -242,6 +251,7 @@ int RunRt(const Argv& argv) {
   }
 
   const long K = std::lround(duration / Ts);
+  if (K < 1) throw UsageError("--duration is shorter than one sample");
   offline::SimResult result;
   result.scenario = s.name;
   result.samples.reserve(K);
@@ -250,8 +260,14 @@ int RunRt(const Argv& argv) {
   long late = 0, invalid = 0, consecutive = 0, max_consecutive = 0, first_held = -1, streak = -1;
   bool gave_up = false;
   offline::Vector6 last_x = s.x0;
+  g_interrupted = 0;
+  struct sigaction sa;
+  std::memset(&sa, 0, sizeof sa);
+  sa.sa_handler = OnSignal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
   const std::int64_t t0 = rt::NowNs() + 20000000;  // 20 ms to settle
-  for (long k = 0; k < K; ++k) {
+  for (long k = 0; k < K && !g_interrupted; ++k) {
     const std::int64_t deadline = t0 + k * period_ns;
     rt::SleepUntilNs(deadline);
     RtSample q;
@@ -385,6 +401,7 @@ int RunRt(const Argv& argv) {
                    {"invalid_datagrams", invalid},
                    {"deadline_misses", misses},
                    {"gave_up", gave_up},
+                   {"interrupted", g_interrupted != 0},
                    {"jitter_us", StatsJson(jitter)},
                    {"controller_us", StatsJson(ctl_us)},
                    {"round_trip_us", StatsJson(rtt)},
@@ -409,6 +426,11 @@ int RunRt(const Argv& argv) {
                r["controller_us"]["median"].get<double>(), r["controller_us"]["p99"].get<double>(),
                r["controller_us"]["max"].get<double>(), misses, held_samples);
   if (a.Flag("json")) std::cout << metrics.dump(2) << "\n";
+  if (g_interrupted) {
+    std::fprintf(stderr, "empc rt: interrupted after %zu samples; outputs written to %s\n",
+                 rts.size(), out_dir.c_str());
+    return 130;
+  }
   if (gave_up)
     throw std::runtime_error("plant stopped answering: " + std::to_string(give_up) +
                              " consecutive samples without state from sample " +
