@@ -101,6 +101,17 @@ m = json.load(open(sys.argv[1] + "/metrics.json"))["rt"]
 assert m["gave_up"] and m["held_samples"] >= 25 and 10 < m["samples_run"] < 150, m
 assert m["link_status"]["ok"] > 10, m
 PY
+# 5a. SIGINT ends the run after the current sample, outputs written, exit 130.
+"$EMPC" rt "${COMMON[@]}" --duration 10 --out "$W/int" >/dev/null 2>"$W/int.err" &
+RT_PID=$!
+sleep 1
+kill -INT "$RT_PID"; wait "$RT_PID"; rc=$?
+[ "$rc" = 130 ] || { echo "FAIL SIGINT: exit $rc: $(tail -1 "$W/int.err")"; fail=1; }
+py "$W/int/metrics.json" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))["rt"]
+assert m["interrupted"] and 0 < m["samples_run"] < 500, m
+PY
 # 5. Without the privilege for SCHED_FIFO / mlockall: one warning line, then it runs.
 if [ "$(id -u)" = 0 ] && command -v setpriv >/dev/null; then
   mkdir -p "$W/nobody" && chmod 777 "$W" "$W/nobody"
