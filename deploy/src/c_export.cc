@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -13,18 +14,26 @@
 namespace empc::deploy {
 namespace {
 
-// Literal that the C compiler reads back as exactly this value: %.17g
-// round-trips a double; a float is printed after rounding to float with %.9g
-// (which round-trips a float) and an 'f' suffix. A '.' is always present so
+// Shortest literal that the C compiler reads back as exactly this value:
+// the fewest significant digits (up to 17 for a double, 9 for a float, which
+// always round-trip) whose decimal parses back to the same bits. A float is
+// rounded to float first and gets an 'f' suffix. A '.' is always present so
 // that the literal is floating (keeps -0.0 and makes "1f" impossible).
 std::string RealLiteral(double v, bool single) {
   char buf[64];
   if (single) {
     if (std::abs(v) > std::numeric_limits<float>::max())
       throw std::invalid_argument("value " + std::to_string(v) + " does not fit a float");
-    std::snprintf(buf, sizeof buf, "%.9g", static_cast<double>(static_cast<float>(v)));
+    const float f = static_cast<float>(v);
+    for (int digits = 6; digits <= 9; ++digits) {
+      std::snprintf(buf, sizeof buf, "%.*g", digits, static_cast<double>(f));
+      if (std::strtof(buf, nullptr) == f) break;
+    }
   } else {
-    std::snprintf(buf, sizeof buf, "%.17g", v);
+    for (int digits = 15; digits <= 17; ++digits) {
+      std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+      if (std::strtod(buf, nullptr) == v) break;
+    }
   }
   std::string s = buf;
   if (s.find_first_of(".eE") == std::string::npos) s += ".0";
