@@ -21,7 +21,7 @@ for p in xd xf; do
   t1=$(date +%s.%N)
   printf '%s: source %d bytes, header %d bytes, object text+data %s bytes, cc -O2 %.2f s\n' \
     "$p" "$(stat -c %s "$W/$p.c")" "$(stat -c %s "$W/$p.h")" \
-    "$(size "$W/$p.o" | awk 'NR==2 {print $1 + $2}')" "$(echo "$t1 - $t0" | bc)"
+    "$(size "$W/$p.o" | awk 'NR==2 {print $1 + $2}')" "$(awk "BEGIN {print $t1 - $t0}")"
 done
 cc "${CFLAGS[@]}" -c "$W/xg.c" -o "$W/xg.o"
 c++ -std=c++17 -O2 -DEMPC_EXPORT_MPC_TABLE="\"$TABLE\"" \
