@@ -141,6 +141,13 @@ if(EMPC_BUILD_TOOLS)
   target_include_directories(deploy_c_export_test PRIVATE ${gen})
   target_compile_definitions(deploy_c_export_test PRIVATE
     EMPC_EXPORT_MPC_TABLE="${mpc_table}" EMPC_EXPORT_GOLDEN_TABLE="${golden_table}")
+  # The rt wire format from C99 (the header a rig I/O driver includes).
+  add_executable(deploy_rt_wire_test deploy/rt_wire_test.c)
+  target_link_libraries(deploy_rt_wire_test PRIVATE empc::deploy empc_build_flags)
+  set_source_files_properties(deploy/rt_wire_test.c PROPERTIES
+    COMPILE_OPTIONS "-std=c99;-Wall;-Wextra;-Werror;-pedantic")
+  add_test(NAME deploy_rt_wire_test COMMAND deploy_rt_wire_test)
+  set_tests_properties(deploy_rt_wire_test PROPERTIES LABELS deploy)
   add_test(NAME cli_export_test
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_export_test.sh $<TARGET_FILE:empc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data ${CMAKE_C_COMPILER})
