@@ -180,6 +180,8 @@ int RunRt(const Argv& argv) {
   if (!(time_scale > 0) || time_scale > 1000) throw UsageError("--time-scale must be in (0, 1000]");
   const double Ts = s.mpc.Ts;
   const std::int64_t period_ns = std::llround(Ts / time_scale * 1e9);
+  const long K = std::lround(duration / Ts);
+  if (K < 1) throw UsageError("--duration is shorter than one sample");
   const double rx_ms = a.Double("rx-timeout-ms", period_ns * 0.5e-6);
   const std::int64_t rx_timeout_ns = std::llround(rx_ms * 1e6);
   if (!(rx_timeout_ns > 0 && rx_timeout_ns < period_ns))
@@ -250,8 +252,6 @@ int RunRt(const Argv& argv) {
                    why.c_str());
   }
 
-  const long K = std::lround(duration / Ts);
-  if (K < 1) throw UsageError("--duration is shorter than one sample");
   offline::SimResult result;
   result.scenario = s.name;
   result.samples.reserve(K);
