@@ -27,6 +27,9 @@ const Command kCommands[] = {
     {"certify", "exact rational certification of a table's regions", empc::cli::RunCertify},
     {"tune", "tune Q, R, sigma0 of a scenario on the nonlinear closed loop (NLopt)",
      empc::cli::RunTune},
+    {"rt", "real-time loop at Ts against a plant process over UDP", empc::cli::RunRt},
+    {"plant", "the nonlinear plant as a UDP process (stand-in for the rig I/O)", empc::cli::RunPlant},
+    {"export", "a table as dependency-free C99 source (--c DIR)", empc::cli::RunExport},
 };
 
 void PrintUsage(std::FILE* out) {
