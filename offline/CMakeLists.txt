@@ -31,6 +31,7 @@ add_library(empc_offline
   src/mpqp_certify.cc
   src/table_builder.cc
   src/explicit_builder.cc
+  src/build_jobs.cc
   ${EMPC_EMBEDDED_SCENARIOS}
 )
 add_library(empc::offline ALIAS empc_offline)
@@ -39,7 +40,7 @@ target_include_directories(empc_offline PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(empc_offline
-  PUBLIC empc::regions empc::online Eigen3::Eigen
+  PUBLIC empc::regions empc::online empc::bundle Eigen3::Eigen
   PRIVATE NLopt::nlopt CGAL::CGAL nlohmann_json::nlohmann_json
           $<BUILD_INTERFACE:empc_build_flags>)
 target_include_directories(empc_offline PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

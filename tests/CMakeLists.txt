@@ -55,6 +55,12 @@ empc_add_gtest(offline_mpqp_certify_test SOURCES offline/mpqp_certify_test.cc
 empc_add_gtest(offline_explicit_equivalence_test SOURCES offline/explicit_equivalence_test.cc
                LIBS empc::offline LABELS explicit)
 
+# ---- build jobs, bundles, gain scheduling (issue 6) ---------------------------
+empc_add_gtest(offline_build_jobs_test SOURCES offline/build_jobs_test.cc
+               LIBS empc::offline empc::bundle LABELS deploy)
+empc_add_gtest(offline_scheduling_test SOURCES offline/scheduling_test.cc
+               LIBS empc::offline empc::bundle LABELS deploy)
+
 # ---- online -----------------------------------------------------------------
 # Unit tests + allocation proof: the solver sources are compiled into the test
 # with EIGEN_RUNTIME_NO_MALLOC, and support/malloc_counter.cc replaces the

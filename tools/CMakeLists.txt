@@ -11,10 +11,11 @@ add_executable(empc
   empc/cmd_explicit.cc
   empc/cmd_compare.cc
   empc/cmd_certify.cc
+  empc/cmd_bundle.cc
   empc/cmd_model_study.cc
   empc/gnuplot_plot.cc
 )
-target_link_libraries(empc PRIVATE empc::offline empc::online empc::regions_io nlohmann_json::nlohmann_json
+target_link_libraries(empc PRIVATE empc::offline empc::online empc::regions_io empc::bundle nlohmann_json::nlohmann_json
                                     empc_build_flags)
 target_include_directories(empc PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 install(TARGETS empc)

@@ -52,13 +52,13 @@ Eigen::VectorXd NumberArray(const json& v, const std::string& field, int size) {
 }
 
 ReferenceSignal ParseReference(const json& j, const std::string& where) {
-  OnlyKeys(j, where, {"type", "value", "amplitude", "period", "start", "offset"});
+  OnlyKeys(j, where, {"type", "value", "amplitude", "period", "start", "offset", "times", "values"});
   const json& type = Required(j, where, "type");
   ReferenceSignal r;
   if (type == "constant") {
     r.kind = ReferenceSignal::Kind::kConstant;
     r.value = Number(Required(j, where, "value"), where + ".value");
-    for (const char* k : {"amplitude", "period", "start", "offset"})
+    for (const char* k : {"amplitude", "period", "start", "offset", "times", "values"})
       if (j.contains(k)) Fail(Path(where, k), "not used by a constant reference");
   } else if (type == "square") {
     r.kind = ReferenceSignal::Kind::kSquare;
@@ -72,8 +72,26 @@ ReferenceSignal ParseReference(const json& j, const std::string& where) {
       else if (j["start"] == "negative") r.start_positive = false;
       else Fail(where + ".start", "must be \"positive\" or \"negative\"");
     }
+    for (const char* k : {"times", "values"})
+      if (j.contains(k)) Fail(Path(where, k), "not used by a square reference");
+  } else if (type == "steps") {
+    r.kind = ReferenceSignal::Kind::kSteps;
+    for (const char* k : {"value", "amplitude", "period", "start", "offset"})
+      if (j.contains(k)) Fail(Path(where, k), "not used by a steps reference");
+    const json& times = Required(j, where, "times");
+    const json& values = Required(j, where, "values");
+    if (!times.is_array() || times.empty()) Fail(where + ".times", "must be a non-empty array");
+    const int n = static_cast<int>(times.size());
+    const Eigen::VectorXd t = NumberArray(times, where + ".times", n);
+    const Eigen::VectorXd v = NumberArray(values, where + ".values", n);
+    if (t(0) != 0) Fail(where + ".times[0]", "must be 0");
+    for (int i = 1; i < n; ++i)
+      if (!(t(i) > t(i - 1))) Fail(where + ".times", "must be strictly increasing");
+    r.step_times.assign(t.data(), t.data() + n);
+    r.step_values.assign(v.data(), v.data() + n);
+    r.value = r.step_values[0];
   } else {
-    Fail(where + ".type", "must be \"constant\" or \"square\"");
+    Fail(where + ".type", "must be \"constant\", \"square\" or \"steps\"");
   }
   return r;
 }
@@ -89,6 +107,13 @@ int OutputIndex(const json& v, const std::string& field) {
 double ReferenceSignal::At(long k, double Ts) const {
   if (kind == Kind::kConstant) return value;
   const double t = static_cast<double>(k) * Ts;  // from the integer k, never accumulated
+  if (kind == Kind::kSteps) {
+    double v = value;
+    // A step at time T applies from the first sample with t >= T (1e-9 s slack
+    // for T on a sample instant).
+    for (std::size_t i = 0; i < step_times.size() && t >= step_times[i] - 1e-9; ++i) v = step_values[i];
+    return v;
+  }
   const bool first_half = std::fmod(t, period) < 0.5 * period;
   return value + ((first_half == start_positive) ? amplitude : -amplitude);
 }

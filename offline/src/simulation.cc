@@ -98,6 +98,19 @@ SimResult SimulateExplicit(const Scenario& s, const regions::Table& table, doubl
   return Simulate(s, Wrap(controller), duration);
 }
 
+SampledController Wrap(bundle::ScheduledController& c) {
+  SampledController s;
+  s.step = [&c](const Vector6& x, const Eigen::Vector2d& r) { return c.Step(x, r); };
+  s.sigma = [&c]() { return c.sigma(); };
+  return s;
+}
+
+SimResult SimulateScheduled(const Scenario& s, bundle::ScheduledController& controller, double duration) {
+  if (controller.active() < 0) throw std::runtime_error("scheduled controller is not set up");
+  controller.Reset(s.mpc.sigma0, s.x0(0));
+  return Simulate(s, Wrap(controller), duration);
+}
+
 void WriteTrajectoryCsv(const SimResult& r, const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (!f) throw std::runtime_error("cannot write " + path);

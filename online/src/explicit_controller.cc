@@ -165,20 +165,13 @@ void ExplicitController::Reset(const Eigen::Vector2d& sigma) noexcept {
   fallback_.Reset(sigma);
 }
 
-ControlOutput ExplicitController::Step(const Eigen::Ref<const Eigen::VectorXd>& x,
-                                       const Eigen::Ref<const Eigen::VectorXd>& r) noexcept {
+ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x,
+                                           const Eigen::Vector2d& sigma,
+                                           const Eigen::Ref<const Eigen::VectorXd>& r) noexcept {
   ControlOutput out;
   if (!table_) return out;
-  ++steps_;
-  if (x.size() != 6 || r.size() != 2 || !x.allFinite() || !r.allFinite()) {
-    out.u = last_u_.cwiseMax(u_min_).cwiseMin(u_max_);
-    out.status = ControlStatus::kBadInput;
-    out.qp_status = QpStatus::kBadInput;
-    return out;
-  }
-  const auto t0 = std::chrono::steady_clock::now();
   theta_.head(6) = x - x_e_;
-  theta_.segment(6, 2) = sigma_;
+  theta_.segment(6, 2) = sigma;
   theta_.tail(2) = r - y_e_;
   // Closed loop: consecutive samples usually stay in the same region or
   // cross into a neighbour, so a directed walk from the previous region
@@ -200,7 +193,6 @@ ControlOutput ExplicitController::Step(const Eigen::Ref<const Eigen::VectorXd>& 
     out.status = ControlStatus::kRegion;
     out.qp_status = QpStatus::kOptimal;
     out.region = last_.region;
-    ++hits_;
   } else {
     // Warm start from the nearest stored region's active set, if any.
     if (last_.nearest >= 0) {
@@ -213,9 +205,26 @@ ControlOutput ExplicitController::Step(const Eigen::Ref<const Eigen::VectorXd>& 
       }
       fallback_.mutable_qp().SetWorkingSet(ws_rows_.data(), ws_sides_.data(), count);
     }
-    const ControlOutput q = fallback_.Solve(x, sigma_, r);
+    const ControlOutput q = fallback_.Solve(x, sigma, r);
     out = q;
   }
+  return out;
+}
+
+ControlOutput ExplicitController::Step(const Eigen::Ref<const Eigen::VectorXd>& x,
+                                       const Eigen::Ref<const Eigen::VectorXd>& r) noexcept {
+  ControlOutput out;
+  if (!table_) return out;
+  ++steps_;
+  if (x.size() != 6 || r.size() != 2 || !x.allFinite() || !r.allFinite()) {
+    out.u = last_u_.cwiseMax(u_min_).cwiseMin(u_max_);
+    out.status = ControlStatus::kBadInput;
+    out.qp_status = QpStatus::kBadInput;
+    return out;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  out = Evaluate(x, sigma_, r);
+  if (out.status == ControlStatus::kRegion) ++hits_;
   out.solve_us =
       std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   if (!out.u.allFinite()) {

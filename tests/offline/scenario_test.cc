@@ -20,7 +20,7 @@ std::string ShippedFile(const std::string& name) {
 }
 
 TEST(Scenario, EmbeddedCasesEqualShippedFiles) {
-  ASSERT_EQ(EmbeddedScenarioNames().size(), 3u);
+  ASSERT_EQ(EmbeddedScenarioNames().size(), 4u);  // paper-case1..3, pitch-staircase
   for (const std::string& name : EmbeddedScenarioNames())
     EXPECT_EQ(EmbeddedScenarioText(name), ShippedFile(name)) << name;
 }

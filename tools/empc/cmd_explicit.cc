@@ -67,6 +67,7 @@ json SummaryJson(const offline::TableBuildReport& r) {
 
 const char* kBuildHelp =
     "usage: empc build --scenario NAME_OR_FILE --out TABLE [--horizon N]\n"
+    "       empc build --jobs FILE --out DIR ...   (a bundle; see empc build --jobs X --help)\n"
     "                  [--max-regions R] [--max-seconds S] [--max-memory-mb M] [--threads T]\n"
     "                  [--full-optimiser] [--no-seeds] [--format binary|xml|text] [--quiet] [--json]\n\n"
     "Builds the explicit table of a scenario's MPC over its parameter box\n"
@@ -77,6 +78,8 @@ const char* kBuildHelp =
 }  // namespace
 
 int RunBuild(const Argv& argv) {
+  for (const std::string& arg : argv)
+    if (arg == "--jobs") return RunBuildJobs(argv);
   Args a(argv, {"scenario", "out", "horizon", "max-regions", "max-seconds", "max-memory-mb",
                 "threads", "format"},
          {"full-optimiser", "no-seeds", "quiet", "json"});

@@ -22,7 +22,10 @@ namespace {
 const char* kHelp =
     "usage: empc sim --scenario NAME_OR_FILE --controller online|explicit [--table FILE]\n"
     "                [--duration S] [--horizon N] --out DIR [--dump-qps FILE] [--no-plot]\n"
-    "                [--no-unconstrained] [--json]\n\n"
+    "                [--no-unconstrained] [--json]\n"
+    "       empc sim --scenario NAME_OR_FILE --controller scheduled --bundle DIR --out DIR\n"
+    "                [--constraint-set NAME] [--hysteresis H] [--no-bumpless]\n"
+    "                [--baseline-pitch P | --no-baseline] [--duration S] [--no-plot] [--json]\n\n"
     "Runs the closed loop on the nonlinear TRMS model (RK4 <= 1 ms, Coulomb\n"
     "friction, input held over each sample) and writes DIR/trajectory.csv,\n"
     "DIR/metrics.json and DIR/plot.png. For a scenario with output\n"
@@ -30,6 +33,10 @@ const char* kHelp =
     "metrics \"unconstrained\"), unless --no-unconstrained.\n"
     "  --scenario       paper-case1 | paper-case2 | paper-case3 | path to a JSON file\n"
     "  --controller     online (active-set QP each sample) | explicit (table + fallback)\n"
+    "                   | scheduled (gain scheduling over a bundle's tables on the measured\n"
+    "                   pitch, hysteresis H rad (0.02), bumpless transfer; also runs the\n"
+    "                   bundle's table nearest to --baseline-pitch (default: the scenario's\n"
+    "                   linearisation) alone for comparison; docs/jobs.md)\n"
     "  --horizon N      override the scenario's prediction horizon\n"
     "  --dump-qps FILE  write every QP solved (constrained run) in the QP batch format\n"
     "  --json           print metrics.json to stdout as well\n";
@@ -37,20 +44,24 @@ const char* kHelp =
 }  // namespace
 
 int RunSim(const Argv& argv) {
-  Args a(argv, {"scenario", "controller", "table", "duration", "out", "dump-qps", "horizon"},
-         {"json", "no-plot", "no-unconstrained"});
+  Args a(argv, {"scenario", "controller", "table", "duration", "out", "dump-qps", "horizon",
+                "bundle", "constraint-set", "hysteresis", "baseline-pitch"},
+         {"json", "no-plot", "no-unconstrained", "no-bumpless", "no-baseline"});
   if (a.Has("help")) return std::fputs(kHelp, stdout), 0;
   offline::Scenario scenario = offline::LoadScenario(a.String("scenario"));
   scenario.mpc.horizon = static_cast<int>(a.Integer("horizon", scenario.mpc.horizon, 1, 500));
   const std::string controller = a.String("controller", "online");
-  if (controller != "online" && controller != "explicit")
-    throw UsageError("--controller must be 'online' or 'explicit'");
+  if (controller != "online" && controller != "explicit" && controller != "scheduled")
+    throw UsageError("--controller must be 'online', 'explicit' or 'scheduled'");
+  if (controller == "scheduled" && !a.Has("bundle"))
+    throw UsageError("--controller scheduled needs --bundle DIR");
   if (controller == "explicit" && !a.Has("table"))
     throw UsageError("--controller explicit needs --table FILE");
   const double duration = a.Double("duration", scenario.duration);
   if (!(duration > 0) || duration > 1e5) throw UsageError("--duration must be in (0, 1e5] s");
   const std::string out_dir = a.String("out");
   std::filesystem::create_directories(out_dir);
+  if (controller == "scheduled") return RunSimScheduled(a, scenario, duration, out_dir);
 
   SimRunOptions options;
   options.controller = controller;

@@ -22,6 +22,9 @@ int RunInspect(const Argv& args);
 int RunBench(const Argv& args);
 int RunCompare(const Argv& args);
 int RunCertify(const Argv& args);
+/// `empc build --jobs` and `empc deploy` (cmd_bundle.cc).
+int RunBuildJobs(const Argv& args);
+int RunDeploy(const Argv& args);
 /// `empc model trim-study`, `empc model figures` (cmd_model_study.cc).
 int RunModelTrimStudy(const Argv& args);
 int RunModelFigures(const Argv& args);

@@ -25,6 +25,7 @@ const Command kCommands[] = {
     {"bench", "explicit lookup vs online QP timing on the same points", empc::cli::RunBench},
     {"compare", "largest differences between two closed-loop trajectories", empc::cli::RunCompare},
     {"certify", "exact rational certification of a table's regions", empc::cli::RunCertify},
+    {"deploy", "bundles on the controller PC: verify checksums and tables", empc::cli::RunDeploy},
 };
 
 void PrintUsage(std::FILE* out) {

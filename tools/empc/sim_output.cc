@@ -70,7 +70,7 @@ json MetricsJson(const offline::Scenario& s, const SimRun& run) {
             {"qp_time_us", Stats(m.solve_us)},
             {"qp_iterations", Stats(m.iterations)},
             {"status_counts", status}};
-  if (run.controller == "explicit") {
+  if (run.controller == "explicit" || run.controller == "scheduled") {
     j["hit_rate"] = m.hit_rate;
     j["lookup_time_us"] = Stats(m.lookup_us);
   }

@@ -33,4 +33,9 @@ plot::PlotResult PlotClosedLoop(const offline::Scenario& s, const SimRun& run,
                                 const std::string& name);
 void PrintSummary(std::FILE* out, const offline::Scenario& s, const nlohmann::json& metrics);
 
+class Args;
+/// `empc sim --controller scheduled` (cmd_bundle.cc).
+int RunSimScheduled(const Args& a, const offline::Scenario& scenario, double duration,
+                    const std::string& out_dir);
+
 }  // namespace empc::cli

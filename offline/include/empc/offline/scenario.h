@@ -25,12 +25,15 @@ struct ScenarioError : std::runtime_error {
 
 /// r(t_k) with t_k = k Ts computed from the integer k (SPEC §5).
 struct ReferenceSignal {
-  enum class Kind { kConstant, kSquare };
+  enum class Kind { kConstant, kSquare, kSteps };
   Kind kind = Kind::kConstant;
   double value = 0;       ///< constant value, or the square wave's offset
   double amplitude = 0;   ///< square: +-amplitude around value
   double period = 30;     ///< square period [s]
   bool start_positive = true;
+  /// steps: value step_values[i] from t = step_times[i] on (times ascending,
+  /// the first is 0) — e.g. a staircase for gain scheduling.
+  std::vector<double> step_times, step_values;
   double At(long k, double Ts) const;
 };
 

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "empc/offline/scenario.h"
+#include "empc/bundle/scheduled_controller.h"
 #include "empc/online/explicit_controller.h"
 #include "empc/online/mpc_controller.h"
 #include "empc/regions/table.h"
@@ -65,6 +66,15 @@ SimResult SimulateExplicit(const Scenario& s, const regions::Table& table, doubl
 
 /// Adapter for the explicit controller.
 SampledController Wrap(online::ExplicitController& controller);
+
+/// Adapter for the gain-scheduled controller.
+SampledController Wrap(bundle::ScheduledController& controller);
+
+/// Runs the scenario with a gain-scheduled controller (set up on a bundle):
+/// reset to the scenario's sigma0 and the table nearest to x0's pitch; the
+/// switches are left in controller.switches().
+SimResult SimulateScheduled(const Scenario& s, bundle::ScheduledController& controller,
+                            double duration = 0);
 
 /// trajectory.csv (SPEC §6): header row, one row per control sample with the
 /// state before the update and the input applied over the next sample.

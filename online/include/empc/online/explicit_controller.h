@@ -54,6 +54,19 @@ class ExplicitController {
   ControlOutput Step(const Eigen::Ref<const Eigen::VectorXd>& x,
                      const Eigen::Ref<const Eigen::VectorXd>& r) noexcept;
 
+  /// The input the controller would apply at (x, sigma, r) — same point
+  /// location and fallback as Step, u = u_e + du_0 NOT clamped — without
+  /// touching the integrator, the held input or the counters (only the
+  /// point-location / QP warm start moves; for bumpless
+  /// transfer). Inputs must be finite; u is NaN with kSolverFailure when the
+  /// fallback QP fails.
+  ControlOutput Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Vector2d& sigma,
+                         const Eigen::Ref<const Eigen::VectorXd>& r) noexcept;
+  /// Replaces the integrator state, keeping the warm start and counters.
+  void SetSigma(const Eigen::Vector2d& sigma) noexcept { sigma_ = sigma; }
+  /// Sets the held input (applied on bad input) without other changes.
+  void SetHeldInput(const Eigen::Vector2d& u) noexcept { last_u_ = u; }
+
   void Reset(const Eigen::Vector2d& sigma) noexcept;
   const Eigen::Vector2d& sigma() const { return sigma_; }
   const Eigen::VectorXd& theta() const { return theta_; }
