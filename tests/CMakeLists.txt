@@ -127,6 +127,9 @@ if(EMPC_BUILD_TOOLS)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_explicit_test.sh $<TARGET_FILE:empc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data)
   set_tests_properties(cli_explicit_test PROPERTIES LABELS explicit TIMEOUT 900)
+  add_test(NAME cli_bundle_test
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_bundle_test.sh $<TARGET_FILE:empc>)
+  set_tests_properties(cli_bundle_test PROPERTIES LABELS deploy TIMEOUT 300)
 endif()
 
 # ---- install + find_package consumer ----------------------------------------

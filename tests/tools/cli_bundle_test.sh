@@ -1,0 +1,89 @@
+#!/usr/bin/env bash
+# CLI contract of build jobs and bundles (issue 6): empc build --jobs (dry
+# run, build, resume, thread-count determinism), empc deploy verify (sound,
+# corrupted, missing, malformed), empc sim --controller scheduled.
+set -u
+EMPC="$1"
+W=$(mktemp -d)
+trap 'rm -rf "$W"' EXIT
+fail=0
+run() { # want, command...
+  local want="$1"; shift
+  "$@" >"$W/out" 2>"$W/err"; local rc=$?
+  if [ "$rc" != "$want" ]; then echo "FAIL ($*): exit $rc, wanted $want: $(tail -2 "$W/err")"; fail=1; return 1; fi
+  if [ "$want" != 0 ] && [ "$(grep -c . "$W/err")" != 1 ]; then echo "FAIL ($*): error not one line"; cat "$W/err"; fail=1; return 1; fi
+  echo "ok   $*"
+}
+py() { python3 - "$@" || { echo "FAIL python check $*"; fail=1; }; }
+
+cat > "$W/jobs.json" <<'JSON'
+{"name": "t", "scenario": "pitch-staircase",
+ "grid": {"pitch": {"from": -0.4, "to": 0.4, "step": 0.4}, "horizon": 3},
+ "budget": {"max_regions": 40}}
+JSON
+run 0 "$EMPC" build --jobs X --help
+run 0 "$EMPC" deploy --help
+run 0 "$EMPC" build --jobs "$W/jobs.json" --dry-run --json
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert [j["name"] for j in d["jobs"]] == ["t-p-0.400-y+0.000-scenario-base-N3", "t-p+0.000-y+0.000-scenario-base-N3",
+                                          "t-p+0.400-y+0.000-scenario-base-N3"], d
+assert all(len(j["input_hash"]) == 16 for j in d["jobs"])
+PY
+run 0 "$EMPC" build --jobs "$W/jobs.json" --out "$W/b1" --threads 1 --quiet --json
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["built"] == 3 and d["skipped"] == 0 and d["failed"] == 0, d
+PY
+run 0 "$EMPC" build --jobs "$W/jobs.json" --out "$W/b2" --threads 2 --quiet
+for f in "$W"/b1/*; do
+  cmp -s "$f" "$W/b2/$(basename "$f")" || { echo "FAIL: $(basename "$f") differs between 1 and 2 threads"; fail=1; }
+done
+run 0 "$EMPC" build --jobs "$W/jobs.json" --out "$W/b1" --threads 2 --quiet --json
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["built"] == 0 and d["skipped"] == 3, d
+PY
+run 0 "$EMPC" deploy verify "$W/b1" --json
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["ok"] is True and d["tables"] == 3 and d["problems"] == [], d
+PY
+# Damaged copies: each gives a non-zero exit and names the file.
+cp -r "$W/b1" "$W/bad"
+T=t-p+0.000-y+0.000-scenario-base-N3.empc
+python3 -c "import sys; p=sys.argv[1]; b=bytearray(open(p,'rb').read()); b[len(b)//2]^=0x5a; open(p,'wb').write(b)" "$W/bad/$T"
+run 1 "$EMPC" deploy verify "$W/bad"
+grep -q "^$T: checksum" "$W/out" || { echo "FAIL: corrupted table not reported: $(cat "$W/out")"; fail=1; }
+rm "$W/bad/$T"
+run 1 "$EMPC" deploy verify "$W/bad"
+grep -q "^$T: missing" "$W/out" || { echo "FAIL: missing table not reported: $(cat "$W/out")"; fail=1; }
+echo '{"format": "empc-bundle", "version": 1, ' > "$W/bad/manifest.json"
+run 1 "$EMPC" deploy verify "$W/bad"
+[ "$(grep -c . "$W/out")" = 1 ] && grep -q "not valid JSON" "$W/out" || { echo "FAIL: malformed manifest: $(cat "$W/out")"; fail=1; }
+run 1 "$EMPC" deploy verify "$W/nonexistent"
+run 2 "$EMPC" deploy frobnicate "$W/b1"
+# Bad job files: one-line errors.
+echo '{"name": "t", "scenario": "pitch-staircase", "grid": {"pitch": {"from": 0, "to": 0.3, "step": 0.2}}}' > "$W/bad.json"
+run 1 "$EMPC" build --jobs "$W/bad.json" --out "$W/b3"
+grep -q "jobs.grid.pitch" "$W/err" || { echo "FAIL: bad range not named: $(cat "$W/err")"; fail=1; }
+run 1 "$EMPC" build --jobs "$W/missing.json" --out "$W/b3"
+# Scheduled closed loop with the single-table baseline.
+run 0 "$EMPC" sim --scenario pitch-staircase --controller scheduled --bundle "$W/b1" --out "$W/sim" --no-plot --duration 45
+py "$W/sim/metrics.json" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+assert m["controller"] == "scheduled" and m["inputs_within_bounds"], m["inputs_within_bounds"]
+assert m["switch_count"] >= 1 and m["max_switch_jump"] < 1e-6, (m["switch_count"], m["max_switch_jump"])
+assert m["max_naive_switch_jump"] > 1e-3, m["max_naive_switch_jump"]
+assert m["baseline"]["linearization_pitch"] == 0.0, m["baseline"]["linearization_pitch"]
+assert "pitch_iae" in m["comparison"]
+PY
+[ -s "$W/sim/trajectory.csv" ] && [ -s "$W/sim/trajectory_baseline.csv" ] || { echo "FAIL: trajectories missing"; fail=1; }
+run 2 "$EMPC" sim --scenario pitch-staircase --controller scheduled --out "$W/sim2"
+run 1 "$EMPC" sim --scenario pitch-staircase --controller scheduled --bundle "$W/bad" --out "$W/sim2"
+exit $fail
