@@ -68,8 +68,9 @@ Scenario LongHold(bool coulomb, double perturbation) {
   Scenario s = LoadScenario("paper-case1");
   s.name = "long-hold";
   s.duration = 120;
-  s.reference[0] = {ReferenceSignal::Kind::kConstant, 0.2};
-  s.reference[1] = {ReferenceSignal::Kind::kConstant, 0.5};
+  for (ReferenceSignal& r : s.reference) r = ReferenceSignal{};  // constant
+  s.reference[0].value = 0.2;
+  s.reference[1].value = 0.5;
   s.plant.coulomb = coulomb;
   s.plant.perturbation = perturbation;
   s.plant.perturbation_seed = 7;

@@ -147,6 +147,13 @@ TEST_F(Scheduling, StaircaseClosedLoopIsFiniteBoundedAndBumpless) {
   EXPECT_EQ(c.active(), 2);  // ends near 0.6
   EXPECT_NEAR(r.samples.back().x(0), 0.6, 0.05);
   EXPECT_NEAR(r.samples.back().x(1), 0.0, 0.05);
+  // Scheduling tracks the staircase better than the single table at 0.
+  const int at0 = bundle_->Select("scenario", 0.0);
+  ASSERT_EQ(bundle_->entry(at0).pitch, 0.0);
+  const SimResult single = SimulateExplicit(s, bundle_->table(at0));
+  const ClosedLoopMetrics ms = ComputeMetrics(s, r), m0 = ComputeMetrics(s, single);
+  EXPECT_LT(ms.axes[0].iae, m0.axes[0].iae);
+  EXPECT_TRUE(ms.inputs_within_bounds);
 }
 
 }  // namespace

@@ -53,6 +53,13 @@ import json, sys
 d = json.load(open(sys.argv[1]))
 assert d["ok"] is True and d["tables"] == 3 and d["problems"] == [], d
 PY
+# Single-archive form.
+run 0 "$EMPC" deploy pack "$W/b1" --out "$W/b1.tar"
+run 0 "$EMPC" deploy verify "$W/b1.tar"
+head -c 3000 "$W/b1.tar" > "$W/cut.tar"
+run 1 "$EMPC" deploy verify "$W/cut.tar"
+printf 'not a tar archive at all' > "$W/junk.tar"
+run 1 "$EMPC" deploy verify "$W/junk.tar"
 # Damaged copies: each gives a non-zero exit and names the file.
 cp -r "$W/b1" "$W/bad"
 T=t-p+0.000-y+0.000-scenario-base-N3.empc
@@ -66,6 +73,8 @@ echo '{"format": "empc-bundle", "version": 1, ' > "$W/bad/manifest.json"
 run 1 "$EMPC" deploy verify "$W/bad"
 [ "$(grep -c . "$W/out")" = 1 ] && grep -q "not valid JSON" "$W/out" || { echo "FAIL: malformed manifest: $(cat "$W/out")"; fail=1; }
 run 1 "$EMPC" deploy verify "$W/nonexistent"
+run 1 "$EMPC" deploy pack "$W/bad" --out "$W/bad.tar"
+[ ! -e "$W/bad.tar" ] || { echo "FAIL: a damaged bundle was packed"; fail=1; }
 run 2 "$EMPC" deploy frobnicate "$W/b1"
 # Bad job files: one-line errors.
 echo '{"name": "t", "scenario": "pitch-staircase", "grid": {"pitch": {"from": 0, "to": 0.3, "step": 0.2}}}' > "$W/bad.json"

@@ -1,9 +1,16 @@
 // SPDX-License-Identifier: MIT
 // empc build --jobs FILE --out DIR  |  empc deploy verify BUNDLE — bundles.
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <mutex>
 
 #include "empc/bundle/bundle.h"
@@ -14,6 +21,8 @@
 #include "empc/offline/metrics.h"
 #include "empc/offline/simulation.h"
 #include "empc/sim_output.h"
+
+extern char** environ;  // for posix_spawnp (POSIX)
 
 namespace empc::cli {
 namespace {
@@ -31,12 +40,60 @@ const char* kBuildJobsHelp =
     "whatever the thread count. --dry-run lists the jobs and their hashes.\n";
 
 const char* kDeployHelp =
-    "usage: empc deploy verify BUNDLE [--json]\n\n"
-    "Checks a bundle directory: the manifest parses, every table file exists,\n"
-    "has the recorded size and checksum, loads (header checksum, structural\n"
-    "validation) and matches its manifest entry (horizon, linearisation,\n"
-    "regions). One line per problem on stdout (or a JSON report with --json);\n"
-    "exit 0 when sound, 1 otherwise.\n";
+    "usage: empc deploy verify BUNDLE [--json]\n"
+    "       empc deploy pack BUNDLE_DIR --out FILE.tar\n\n"
+    "verify: checks a bundle (a directory, or a .tar made by pack): the manifest\n"
+    "parses, every table file exists, has the recorded size and checksum, loads\n"
+    "(header checksum, structural validation) and matches its manifest entry\n"
+    "(horizon, linearisation, regions). One line per problem on stdout (or a\n"
+    "JSON report with --json); exit 0 when sound, 1 otherwise.\n"
+    "pack: verifies the directory, then writes manifest.json and the listed\n"
+    "tables into one tar archive (Debian tar; written to a temporary file and\n"
+    "renamed).\n";
+
+// Runs `tar` with argv (no shell), its output discarded; returns the exit code.
+int RunTar(const std::vector<std::string>& args) {
+  std::vector<char*> argv;
+  std::vector<std::string> storage = args;
+  storage.insert(storage.begin(), "tar");
+  for (std::string& a : storage) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+  pid_t pid = 0;
+  const int rc = posix_spawnp(&pid, "tar", &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) throw std::runtime_error("cannot run tar (is it installed?)");
+  int status = 0;
+  if (waitpid(pid, &status, 0) < 0) throw std::runtime_error("waiting for tar failed");
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+}
+
+bool IsArchive(const std::string& path) {
+  return std::filesystem::is_regular_file(path) && path.size() > 4 &&
+         path.compare(path.size() - 4, 4, ".tar") == 0;
+}
+
+// Extracted copy of an archive in a fresh temporary directory (removed by
+// the destructor).
+struct Extracted {
+  std::string dir;
+  explicit Extracted(const std::string& archive) {
+    std::string templ = (std::filesystem::temp_directory_path() / "empc_bundle_XXXXXX").string();
+    if (!::mkdtemp(templ.data())) throw std::runtime_error("cannot create a temporary directory");
+    dir = templ;
+    if (RunTar({"-xf", archive, "-C", dir, "--no-same-owner", "--no-same-permissions"}) != 0) {
+      std::filesystem::remove_all(dir);
+      throw std::runtime_error(archive + ": not a readable tar archive");
+    }
+  }
+  ~Extracted() {
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+  }
+};
 
 }  // namespace
 
@@ -105,11 +162,32 @@ int RunDeploy(const Argv& argv) {
     std::fputs(kDeployHelp, argv.empty() ? stderr : stdout);
     return argv.empty() ? 2 : 0;
   }
+  if (argv[0] == "pack") {
+    Args a(Argv(argv.begin() + 1, argv.end()), {"out"}, {});
+    if (a.Has("help")) return std::fputs(kDeployHelp, stdout), 0;
+    if (a.positional().size() != 1) throw UsageError("expected exactly one BUNDLE directory");
+    const std::string dir = a.positional()[0], out = a.String("out");
+    const std::vector<std::string> problems = bundle::VerifyBundle(dir);
+    if (!problems.empty())
+      throw std::runtime_error("not packed, the bundle has " + std::to_string(problems.size()) +
+                               " problem(s); first: " + problems.front());
+    std::vector<std::string> args = {"-cf", out + ".tmp", "-C", dir, "--", bundle::kManifestName};
+    const bundle::Manifest m = bundle::ReadManifest(dir);
+    for (const bundle::ManifestEntry& e : m.tables) args.push_back(e.file);
+    if (RunTar(args) != 0 || std::rename((out + ".tmp").c_str(), out.c_str()) != 0) {
+      std::remove((out + ".tmp").c_str());
+      throw std::runtime_error("tar failed writing " + out);
+    }
+    std::printf("%s: %zu tables -> %s\n", dir.c_str(), m.tables.size(), out.c_str());
+    return 0;
+  }
   if (argv[0] != "verify") throw UsageError("unknown deploy subcommand '" + argv[0] + "'");
   Args a(Argv(argv.begin() + 1, argv.end()), {}, {"json"});
   if (a.Has("help")) return std::fputs(kDeployHelp, stdout), 0;
-  if (a.positional().size() != 1) throw UsageError("expected exactly one BUNDLE directory");
-  const std::string dir = a.positional()[0];
+  if (a.positional().size() != 1) throw UsageError("expected exactly one BUNDLE directory or .tar");
+  std::unique_ptr<Extracted> extracted;
+  if (IsArchive(a.positional()[0])) extracted = std::make_unique<Extracted>(a.positional()[0]);
+  const std::string dir = extracted ? extracted->dir : a.positional()[0];
   const std::vector<std::string> problems = bundle::VerifyBundle(dir);
   if (a.Flag("json")) {
     long tables = 0;
@@ -117,15 +195,15 @@ int RunDeploy(const Argv& argv) {
       tables = static_cast<long>(bundle::ReadManifest(dir).tables.size());
     } catch (const std::exception&) {
     }
-    std::cout << json{{"bundle", dir}, {"ok", problems.empty()}, {"tables", tables}, {"problems", problems}}.dump(2)
+    std::cout << json{{"bundle", a.positional()[0]}, {"ok", problems.empty()}, {"tables", tables}, {"problems", problems}}.dump(2)
               << "\n";
   } else if (problems.empty()) {
-    std::printf("%s: ok (%zu tables)\n", dir.c_str(), bundle::ReadManifest(dir).tables.size());
+    std::printf("%s: ok (%zu tables)\n", a.positional()[0].c_str(), bundle::ReadManifest(dir).tables.size());
   } else {
     for (const std::string& p : problems) std::printf("%s\n", p.c_str());
   }
   if (!problems.empty()) {
-    std::fprintf(stderr, "empc deploy verify: %zu problem(s) in %s\n", problems.size(), dir.c_str());
+    std::fprintf(stderr, "empc deploy verify: %zu problem(s) in %s\n", problems.size(), a.positional()[0].c_str());
     return 1;
   }
   return 0;
