@@ -118,14 +118,15 @@ int RunBuildJobs(const Argv& argv) {
   o.on_done = [&](std::size_t i, const offline::JobOutcome& r) {
     ++finished;
     if (quiet) return;
-    if (r.status == offline::JobOutcome::Status::kFailed)
+    if (r.status == offline::JobOutcome::Status::kFailed) {
       std::fprintf(stderr, "[%zu/%zu] FAILED %s\n", finished, set.jobs.size(), r.error.c_str());
-    else
-      std::fprintf(stderr, "[%zu/%zu] %s %s: %ld regions%s%s\n", finished, set.jobs.size(),
-                   offline::ToString(r.status), set.jobs[i].name.c_str(), r.entry.regions,
-                   r.entry.complete ? " (complete)" : "",
-                   r.status == offline::JobOutcome::Status::kBuilt
-                       ? (", " + std::to_string(r.seconds).substr(0, 5) + " s").c_str() : "");
+    } else if (r.status == offline::JobOutcome::Status::kSkipped) {
+      std::fprintf(stderr, "[%zu/%zu] skipped %s (finished, same inputs)\n", finished, set.jobs.size(),
+                   set.jobs[i].name.c_str());
+    } else {
+      std::fprintf(stderr, "[%zu/%zu] built %s: %ld regions (%s), %.2f s\n", finished, set.jobs.size(),
+                   set.jobs[i].name.c_str(), r.entry.regions, r.report.mpqp.stop_reason.c_str(), r.seconds);
+    }
   };
   const std::vector<offline::JobOutcome> outcomes = offline::RunJobs(set, out, o);
   int built = 0, skipped = 0, failed = 0;
@@ -150,8 +151,13 @@ int RunBuildJobs(const Argv& argv) {
                 failed, out.c_str(), bundle::kManifestName);
   }
   if (failed > 0) {
-    std::fprintf(stderr, "empc build: %d of %zu jobs failed (first: %s)\n", failed, outcomes.size(),
-                 [&] { for (auto& r : outcomes) if (!r.error.empty()) return r.error; return std::string(); }().c_str());
+    std::string first;
+    for (const offline::JobOutcome& r : outcomes)
+      if (r.status == offline::JobOutcome::Status::kFailed) {
+        first = r.error;
+        break;
+      }
+    std::fprintf(stderr, "empc build: %d of %zu jobs failed (first: %s)\n", failed, outcomes.size(), first.c_str());
     return 1;
   }
   return 0;
