@@ -183,6 +183,22 @@ TEST(BuildJobs, SameTablesWhateverTheThreadCountAndResumeSkips) {
   fs::remove_all(d2);
 }
 
+// Within one job, the mp-QP accepts regions level by level in task order and
+// the table builder's LP workers own disjoint regions, so the solver's own
+// threads do not change the table either (jobs still run single-threaded).
+TEST(BuildJobs, SolverThreadsDoNotChangeTheTable) {
+  Job job = ExpandJobFile(R"({"name": "th", "scenario": "paper-case1", "grid": {"horizon": 3},
+                              "budget": {"max_regions": 150}})", "t", "").jobs[0];
+  const std::string one = regions::SerializeTable(BuildJob(job));
+  job.options.mpqp.threads = 2;
+  job.options.table.threads = 2;
+  TableBuildReport rep;
+  const std::string two = regions::SerializeTable(BuildJob(job, &rep));
+  EXPECT_EQ(rep.mpqp.threads_used, 2);
+  EXPECT_EQ(rep.mpqp.regions, 150);  // cut by the budget (complete: 225)
+  EXPECT_EQ(one, two);
+}
+
 class BundleVerify : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
