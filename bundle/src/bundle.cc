@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -76,6 +77,12 @@ std::string FileChecksum(const std::string& bytes) {
 }
 
 std::string ReadFileBytes(const std::string& path) {
+  // Only regular files (a FIFO or device would block or never end).
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) {
+    if (std::filesystem::exists(path, ec)) throw BundleError("'" + path + "' is not a regular file");
+    throw BundleError("cannot open '" + path + "'");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw BundleError("cannot open '" + path + "'");
   std::ostringstream ss;
@@ -203,8 +210,9 @@ bool CheckTable(const std::string& dir, const ManifestEntry& e, std::vector<std:
   std::string bytes;
   try {
     bytes = ReadFileBytes(path);
-  } catch (const BundleError&) {
-    out->push_back(e.file + ": missing or unreadable table file (manifest entry '" + e.name + "')");
+  } catch (const BundleError& err) {
+    out->push_back(e.file + ": missing or unreadable table file (manifest entry '" + e.name + "': " +
+                   err.what() + ")");
     return false;
   }
   bool ok = true;

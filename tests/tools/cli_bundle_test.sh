@@ -60,6 +60,12 @@ head -c 3000 "$W/b1.tar" > "$W/cut.tar"
 run 1 "$EMPC" deploy verify "$W/cut.tar"
 printf 'not a tar archive at all' > "$W/junk.tar"
 run 1 "$EMPC" deploy verify "$W/junk.tar"
+mkdir "$W/ln" && cp "$W/b1/manifest.json" "$W/ln/" && ln -s /dev/zero "$W/ln/$(ls "$W/b1" | grep -m1 empc)"
+tar -cf "$W/ln.tar" -C "$W/ln" .
+run 1 "$EMPC" deploy verify "$W/ln.tar"
+grep -q "not a plain file" "$W/err" || { echo "FAIL: symlink member not rejected: $(cat "$W/err")"; fail=1; }
+run 1 "$EMPC" deploy verify "$W/ln"
+grep -q "missing or unreadable" "$W/out" || { echo "FAIL: symlink to a device not reported: $(cat "$W/out")"; fail=1; }
 # Damaged copies: each gives a non-zero exit and names the file.
 cp -r "$W/b1" "$W/bad"
 T=t-p+0.000-y+0.000-scenario-base-N3.empc

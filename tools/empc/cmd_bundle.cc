@@ -88,6 +88,14 @@ struct Extracted {
       std::filesystem::remove_all(dir);
       throw std::runtime_error(archive + ": not a readable tar archive");
     }
+    // A bundle archive holds plain files only (no links, devices, directories).
+    for (const auto& e : std::filesystem::recursive_directory_iterator(dir)) {
+      if (!e.is_regular_file() || e.is_symlink()) {
+        const std::string name = std::filesystem::relative(e.path(), dir).string();
+        std::filesystem::remove_all(dir);
+        throw std::runtime_error(archive + ": member '" + name + "' is not a plain file");
+      }
+    }
   }
   ~Extracted() {
     std::error_code ec;
