@@ -273,9 +273,9 @@ JobSet ExpandJobFile(const std::string& text, const std::string& origin, const s
     } else {
       wsets.push_back({"base", json(), json()});  // the base scenario's Q and R
     }
-    for (const auto* names : {&csets}) {
+    {
       std::set<std::string> seen;
-      for (const auto& c : *names)
+      for (const auto& c : csets)
         if (!seen.insert(c.name).second) Fail("grid.constraint_sets", "name '" + c.name + "' used twice");
     }
     {
