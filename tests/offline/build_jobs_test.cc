@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -305,6 +306,33 @@ TEST_F(BundleVerify, ManifestDisagreeingWithTheTableIsReported) {
   EXPECT_EQ(p.size(), 2u) << ::testing::PrintToString(p);
   EXPECT_TRUE(Mentions(p, "horizon 2, manifest says 7"));
   EXPECT_TRUE(Mentions(p, "linearisation point differs"));
+  fs::remove_all(d);
+}
+
+TEST(BundleSelect, NearestTableOfTheActiveConstraintSet) {
+  const std::string d = TempDir("sets");
+  const JobSet s = ExpandJobFile(R"({"name": "s", "scenario": "paper-case2",
+      "grid": {"pitch": [-0.3, 0.0, 0.3], "constraint_sets": ["none", "scenario"], "horizon": 2},
+      "budget": {"max_regions": 20}})", "t", "");
+  RunJobsOptions o;
+  o.threads = 2;
+  for (const JobOutcome& r : RunJobs(s, d, o)) ASSERT_EQ(r.status, JobOutcome::Status::kBuilt) << r.error;
+  const bundle::Bundle b = bundle::Bundle::Load(d);
+  ASSERT_EQ(b.size(), 6);
+  EXPECT_EQ(b.ConstraintSets(), (std::vector<std::string>{"none", "scenario"}));
+  for (const std::string set : {"none", "scenario"}) {
+    for (double pitch : {-1.0, -0.16, -0.14, 0.1, 0.16, 0.9}) {
+      const int i = b.Select(set, pitch);
+      ASSERT_GE(i, 0);
+      EXPECT_EQ(b.entry(i).constraint_set, set);
+      const double want = pitch < -0.15 ? -0.3 : (pitch > 0.15 ? 0.3 : 0.0);
+      EXPECT_EQ(b.entry(i).pitch, want) << set << " " << pitch;
+      // The table behind the entry: its linearisation and constraints.
+      EXPECT_EQ(b.table(i).controller.y_e[0], want);
+      EXPECT_EQ(b.table(i).controller.y_min[1] > -regions::kInfinity, set == "scenario");  // yaw >= 0.2
+    }
+    EXPECT_EQ(b.TablesOf(set).size(), 3u);
+  }
   fs::remove_all(d);
 }
 
