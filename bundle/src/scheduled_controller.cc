@@ -27,32 +27,27 @@ bool ScheduledController::Setup(const Bundle& bundle, const ScheduleOptions& opt
     return fail("schedule: bad Newton options");
   const std::string set = options.constraint_set.empty() && bundle.size() > 0
                               ? bundle.ConstraintSets().front() : options.constraint_set;
-  tables_ = bundle.TablesOf(set);
-  if (tables_.empty()) return fail("schedule: the bundle has no table of constraint set '" + set + "'");
+  if (bundle.TablesOf(set).empty())
+    return fail("schedule: the bundle has no table of constraint set '" + set + "'");
   options_ = options;
-  options_.constraint_set = set;
-  pitch_.clear();
   controllers_.clear();
   free_.clear();
-  for (int i : tables_) {
-    pitch_.push_back(bundle.entry(i).pitch);
+  // Every table of the bundle (any constraint set may become active).
+  for (int i = 0; i < bundle.size(); ++i) {
     auto c = std::make_unique<online::ExplicitController>();
     std::string why;
     if (!c->Setup(bundle.table(i), {}, &why)) return fail(bundle.entry(i).file + ": " + why);
-    if (i != tables_.front()) {
-      const regions::ControllerData& a = bundle.table(tables_.front()).controller;
-      const regions::ControllerData& b = bundle.table(i).controller;
-      if (a.sampling_time != b.sampling_time)
-        return fail("schedule: tables of one set must share Ts (" + bundle.entry(i).file + ")");
-    }
+    if (bundle.table(i).controller.sampling_time != bundle.table(0).controller.sampling_time)
+      return fail("schedule: the tables of a bundle must share Ts (" + bundle.entry(i).file + ")");
     controllers_.push_back(std::move(c));
-    // d du0 / d sigma of the unconstrained MPC:  z = -H^{-1} (f + F theta).
+    // Unconstrained MPC:  z = -H^{-1} (f + F theta).
     const regions::ParametricQp& q = bundle.table(i).controller.qp;
     using RM = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
     const Eigen::MatrixXd H = Eigen::Map<const RM>(q.H.data(), q.num_variables, q.num_variables);
     const Eigen::MatrixXd F = Eigen::Map<const RM>(q.F.data(), q.num_variables, q.num_parameters);
-    const Eigen::MatrixXd G = -H.ldlt().solve(F);
-    const Eigen::VectorXd g0 = -H.ldlt().solve(Eigen::Map<const Eigen::VectorXd>(q.f.data(), q.num_variables));
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(H);
+    const Eigen::MatrixXd G = -ldlt.solve(F);
+    const Eigen::VectorXd g0 = -ldlt.solve(Eigen::Map<const Eigen::VectorXd>(q.f.data(), q.num_variables));
     const regions::ControllerData& cd = bundle.table(i).controller;
     Unconstrained u;
     u.K = G.topRows(2);
@@ -62,8 +57,24 @@ bool ScheduledController::Setup(const Bundle& bundle, const ScheduleOptions& opt
     free_.push_back(u);
   }
   bundle_ = &bundle;
+  UseSet(set);
+  pending_set_.clear();
   const regions::ControllerData& d = bundle.table(tables_[Nearest(0.0)]).controller;
   Reset(Eigen::Vector2d(d.sigma0[0], d.sigma0[1]), 0.0);
+  return true;
+}
+
+void ScheduledController::UseSet(const std::string& set) {
+  options_.constraint_set = set;
+  tables_ = bundle_->TablesOf(set);
+  pitch_.clear();
+  for (int i : tables_) pitch_.push_back(bundle_->entry(i).pitch);
+}
+
+bool ScheduledController::SetConstraintSet(const std::string& set) {
+  if (!bundle_ || bundle_->TablesOf(set).empty()) return false;
+  if (set != options_.constraint_set) pending_set_ = set;
+  else pending_set_.clear();
   return true;
 }
 
@@ -99,9 +110,9 @@ long ScheduledController::hits() const {
 Eigen::Vector2d ScheduledController::Transfer(int j, const Eigen::VectorXd& x,
                                               const Eigen::Vector2d& sigma, const Eigen::VectorXd& r,
                                               const Eigen::Vector2d& target, int* steps) {
-  online::ExplicitController& c = *controllers_[j];
+  online::ExplicitController& c = *controllers_[tables_[j]];
   auto g = [&](const Eigen::Vector2d& s) -> Eigen::Vector2d { return c.Evaluate(x, s, r).u - target; };
-  const Unconstrained& fr = free_[j];
+  const Unconstrained& fr = free_[tables_[j]];
   const Eigen::Matrix2d J_free = fr.K.middleCols(6, 2);
   Eigen::Vector2d s = sigma, gs = g(s);
   *steps = 0;
@@ -165,33 +176,42 @@ online::ControlOutput ScheduledController::Step(const Eigen::Ref<const Eigen::Ve
   if (!bundle_ || active_ < 0) return out;
   const bool finite = x.size() == 6 && r.size() == 2 && x.allFinite() && r.allFinite();
   if (finite) {
-    const int j = Scheduled(active_, x(0));
-    if (j != active_) {
+    const int from = tables_[active_];
+    int j = active_;
+    if (!pending_set_.empty()) {
+      // Constraint-set change: the nearest table of the new set, no hysteresis.
+      UseSet(pending_set_);
+      pending_set_.clear();
+      j = Nearest(x(0));
+    } else {
+      j = Scheduled(active_, x(0));
+    }
+    if (tables_[j] != from) {
       SwitchEvent ev;
       ev.sample = samples_;
-      ev.from = tables_[active_];
+      ev.from = from;
       ev.to = tables_[j];
       ev.pitch = x(0);
       ev.sigma_before = sigma_;
       const Eigen::VectorXd xv = x, rv = r;
-      const regions::ControllerData& di = bundle_->table(tables_[active_]).controller;
+      const regions::ControllerData& di = bundle_->table(from).controller;
       const regions::ControllerData& dj = bundle_->table(tables_[j]).controller;
       // Target: the old table's (clamped) input at this sample; the new
-      // law's first move respects the same bounds, so this is reachable.
-      const Eigen::Vector2d target = Clamp(controllers_[active_]->Evaluate(xv, sigma_, rv).u, di);
+      // law's first move respects the same input bounds.
+      const Eigen::Vector2d target = Clamp(controllers_[from]->Evaluate(xv, sigma_, rv).u, di);
       ev.u_before = target;
-      ev.u_naive = Clamp(controllers_[j]->Evaluate(xv, sigma_, rv).u, dj);
+      ev.u_naive = Clamp(controllers_[tables_[j]]->Evaluate(xv, sigma_, rv).u, dj);
       Eigen::Vector2d s = sigma_;
       if (options_.bumpless && target.allFinite()) s = Transfer(j, xv, sigma_, rv, target, &ev.newton_steps);
       ev.sigma_after = s;
       sigma_ = s;
-      controllers_[j]->SetHeldInput(ev.u_before);
-      active_ = j;
+      controllers_[tables_[j]]->SetHeldInput(ev.u_before);
       ev.naive_jump = (ev.u_naive - ev.u_before).lpNorm<Eigen::Infinity>();
       switches_.push_back(ev);
     }
+    active_ = j;
   }
-  online::ExplicitController& c = *controllers_[active_];
+  online::ExplicitController& c = *controllers_[tables_[active_]];
   c.SetSigma(sigma_);
   out = c.Step(x, r);
   sigma_ = c.sigma();

@@ -129,6 +129,44 @@ TEST_F(Scheduling, BadInputNeverSwitches) {
   EXPECT_EQ(c.active(), 1);
 }
 
+TEST(SchedulingSets, ConstraintSetChangeIsATransferToTheNewSet) {
+  const std::string dir = (fs::temp_directory_path() / ("empc_sets_" + std::to_string(::getpid()))).string();
+  fs::remove_all(dir);
+  const JobSet s = ExpandJobFile(R"({"name": "cs", "scenario": "paper-case2",
+      "grid": {"pitch": [0.0], "constraint_sets": ["none", "scenario"], "horizon": 3},
+      "budget": {"max_regions": 40}})", "t", "");
+  for (const JobOutcome& r : RunJobs(s, dir)) ASSERT_EQ(r.status, JobOutcome::Status::kBuilt) << r.error;
+  const bundle::Bundle b = bundle::Bundle::Load(dir);
+  bundle::ScheduledController c;
+  bundle::ScheduleOptions o;
+  o.constraint_set = "none";
+  std::string err;
+  ASSERT_TRUE(c.Setup(b, o, &err)) << err;
+  EXPECT_FALSE(c.SetConstraintSet("bogus"));
+  c.Reset(Eigen::Vector2d(-0.9, 0.3), 0.0);
+  // Yaw well above the constraint yaw >= 0.2 (it stays inactive).
+  Vector6 x = EquilibriumState(0.0);
+  x(1) = 0.6;
+  const Eigen::Vector2d r(0.0, 0.6);
+  for (int k = 0; k < 5; ++k) c.Step(x, r);
+  EXPECT_TRUE(c.switches().empty());
+  EXPECT_EQ(b.entry(c.active()).constraint_set, "none");
+  ASSERT_TRUE(c.SetConstraintSet("scenario"));
+  const online::ControlOutput out = c.Step(x, r);
+  ASSERT_EQ(c.switches().size(), 1u);
+  const bundle::SwitchEvent& ev = c.switches()[0];
+  EXPECT_EQ(b.entry(ev.from).constraint_set, "none");
+  EXPECT_EQ(b.entry(ev.to).constraint_set, "scenario");
+  EXPECT_EQ(c.constraint_set(), "scenario");
+  EXPECT_EQ(b.entry(c.active()).constraint_set, "scenario");
+  EXPECT_EQ(ev.u_after, out.u);
+  EXPECT_LT(ev.jump, 1e-8);
+  // Same linearisation: the laws agree where the constraint is inactive, so
+  // even the naive switch barely moves the input.
+  EXPECT_LT(ev.naive_jump, 1e-6);
+  fs::remove_all(dir);
+}
+
 TEST_F(Scheduling, StaircaseClosedLoopIsFiniteBoundedAndBumpless) {
   const Scenario s = LoadScenario("pitch-staircase");
   bundle::ScheduledController c;

@@ -3,9 +3,9 @@
 /// \file
 /// Gain-scheduled explicit MPC over a bundle's tables (issue 6).
 ///
-/// One online::ExplicitController per table of the active constraint set
-/// (table lookup, exact fallback QP outside the stored regions). The
-/// scheduling variable is the measured pitch y_1 = x_1:
+/// One online::ExplicitController per table of the bundle (table lookup,
+/// exact fallback QP outside the stored regions); the tables of the active
+/// constraint set are scheduled on the measured pitch y_1 = x_1:
 ///
 ///   switch from table i to the nearest table j only when
 ///     |y_1 - pitch_j| < |y_1 - pitch_i| - h          (hysteresis h [rad]).
@@ -26,7 +26,12 @@
 /// -[H^{-1} F]_{0:2, sigma}, which leads back into the unsaturated regions. The residual |g| is the reported input jump. The integrator then continues
 /// sigma <- sigma + Ts (r - y) in the new table.
 ///
-/// Step() allocates only to append a SwitchEvent at a switch.
+/// A change of constraint set (SetConstraintSet, e.g. an obstacle appears)
+/// takes effect at the next Step as a switch to the nearest table of the new
+/// set, with the same transfer; the jump is then 0 only when the new
+/// constraints allow the old input.
+///
+/// Step() allocates only at a switch (event log, temporaries).
 
 #include <memory>
 #include <string>
@@ -69,6 +74,11 @@ class ScheduledController {
   /// Integrator state and the table nearest to `pitch` (no hysteresis).
   void Reset(const Eigen::Vector2d& sigma, double pitch) noexcept;
 
+  /// Makes `set` the active constraint set from the next Step on (false if
+  /// the bundle has no table of it).
+  bool SetConstraintSet(const std::string& set);
+  const std::string& constraint_set() const { return options_.constraint_set; }
+
   /// One sample (see file comment): schedule on x[0], then the active
   /// table's explicit step. Bad input (NaN/Inf) never switches.
   online::ControlOutput Step(const Eigen::Ref<const Eigen::VectorXd>& x,
@@ -77,7 +87,7 @@ class ScheduledController {
   int active() const { return active_ < 0 ? -1 : tables_[active_]; }  ///< bundle index
   const Eigen::Vector2d& sigma() const { return sigma_; }
   const std::vector<SwitchEvent>& switches() const { return switches_; }
-  const std::vector<int>& tables() const { return tables_; }
+  const std::vector<int>& tables() const { return tables_; }  ///< active set, bundle indices
   /// Hits / samples of the tables' region lookup (all tables).
   long hits() const;
   long steps() const { return samples_; }
@@ -88,22 +98,24 @@ class ScheduledController {
   int Scheduled(int current, double pitch) const;
 
  private:
-  // Solves u_j(x, s, r) = target for s (Newton, see file comment).
+  void UseSet(const std::string& set);
+  // Solves u_j(x, s, r) = target for s, j a position in tables_ (see file comment).
   Eigen::Vector2d Transfer(int j, const Eigen::VectorXd& x, const Eigen::Vector2d& sigma,
                            const Eigen::VectorXd& r, const Eigen::Vector2d& target, int* steps);
 
   const Bundle* bundle_ = nullptr;
   ScheduleOptions options_;
-  std::vector<int> tables_;
-  std::vector<double> pitch_;
-  std::vector<std::unique_ptr<online::ExplicitController>> controllers_;
+  std::vector<int> tables_;     ///< bundle indices of the active set
+  std::vector<double> pitch_;   ///< their linearisation pitch
+  std::string pending_set_;
+  std::vector<std::unique_ptr<online::ExplicitController>> controllers_;  ///< per bundle table
   /// Unconstrained MPC's input  u = K theta + k  (first move, no constraints).
   struct Unconstrained {
     Eigen::Matrix<double, 2, 10> K;
     Eigen::Vector2d k, y_e;
     Eigen::VectorXd x_e;
   };
-  std::vector<Unconstrained> free_;
+  std::vector<Unconstrained> free_;  ///< per bundle table
   int active_ = -1;
   Eigen::Vector2d sigma_ = Eigen::Vector2d::Zero();
   long samples_ = 0;
