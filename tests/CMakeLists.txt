@@ -59,6 +59,11 @@ empc_add_gtest(offline_explicit_equivalence_test SOURCES offline/explicit_equiva
 empc_add_gtest(offline_partition_slice_test SOURCES offline/partition_slice_test.cc
                LIBS empc::offline LABELS explicit)
 empc_add_gtest(offline_tuning_test SOURCES offline/tuning_test.cc LIBS empc::offline)
+# ---- build jobs, bundles, gain scheduling (issue 6) ---------------------------
+empc_add_gtest(offline_build_jobs_test SOURCES offline/build_jobs_test.cc
+               LIBS empc::offline empc::bundle LABELS deploy)
+empc_add_gtest(offline_scheduling_test SOURCES offline/scheduling_test.cc
+               LIBS empc::offline empc::bundle LABELS deploy)
 
 # ---- online -----------------------------------------------------------------
 # Unit tests + allocation proof: the solver sources are compiled into the test
@@ -181,6 +186,9 @@ if(EMPC_BUILD_TOOLS)
   add_test(NAME cli_rt_test
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_rt_test.sh $<TARGET_FILE:empc>)
   set_tests_properties(cli_rt_test PROPERTIES LABELS deploy TIMEOUT 120)
+  add_test(NAME cli_bundle_test
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_bundle_test.sh $<TARGET_FILE:empc>)
+  set_tests_properties(cli_bundle_test PROPERTIES LABELS deploy TIMEOUT 300)
 endif()
 
 # ---- install + find_package consumer ----------------------------------------

@@ -28,6 +28,9 @@ int RunTune(const Argv& args);
 int RunExport(const Argv& args);
 int RunRt(const Argv& args);
 int RunPlant(const Argv& args);
+/// `empc build --jobs` and `empc deploy` (cmd_bundle.cc).
+int RunBuildJobs(const Argv& args);
+int RunDeploy(const Argv& args);
 /// `empc model trim-study`, `empc model figures` (cmd_model_study.cc).
 int RunModelTrimStudy(const Argv& args);
 int RunModelFigures(const Argv& args);

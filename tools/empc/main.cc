@@ -30,6 +30,7 @@ const Command kCommands[] = {
     {"rt", "real-time loop at Ts against a plant process over UDP", empc::cli::RunRt},
     {"plant", "the nonlinear plant as a UDP process (stand-in for the rig I/O)", empc::cli::RunPlant},
     {"export", "a table as dependency-free C99 source (--c DIR)", empc::cli::RunExport},
+    {"deploy", "bundles on the controller PC: verify checksums and tables", empc::cli::RunDeploy},
 };
 
 void PrintUsage(std::FILE* out) {
