@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -18,44 +19,26 @@
 #include <Eigen/Cholesky>
 
 #include "empc/online/active_set_qp.h"
+#include "mpqp_internal.h"
 #include "mpqp_lp.h"
 
 namespace empc::offline {
+namespace internal {
 namespace {
-
-using Clock = std::chrono::steady_clock;
-using internal::ActiveSetLp;
-using internal::ActiveSetLpStatus;
-
 constexpr double kAbsent = 1e20;
+}  // namespace
 
-// The problem in normalised coordinates s: theta = theta0 + E s, s in [-1,1]^p
-// over the free components.
-struct Scaled {
-  int n = 0, m = 0, p = 0, pf = 0;
-  std::vector<int> free_idx;
-  Eigen::VectorXd theta0, half;  // full size pf
-  Eigen::MatrixXd H, A;
-  Eigen::VectorXd f_s, b_s;
-  Eigen::MatrixXd F_s, B_s;
-  Eigen::MatrixXd Gdom;  // domain rows in s (unit norm)
-  Eigen::VectorXd hdom;
-  // Precomputed: H^{-1}A', A H^{-1} A', unconstrained optimiser and residuals.
-  Eigen::MatrixXd HinvAt, AHA, P_s, P_o, Zu_o;
-  Eigen::VectorXd q_s, q_o, zu_o;
-  Eigen::VectorXd P_norm;  // |P_s row|
+Eigen::VectorXd Scaled::ToS(const Eigen::VectorXd& theta) const {
+  Eigen::VectorXd s(p);
+  for (int j = 0; j < p; ++j) s(j) = (theta(free_idx[j]) - theta0(free_idx[j])) / half(free_idx[j]);
+  return s;
+}
 
-  Eigen::VectorXd ToS(const Eigen::VectorXd& theta) const {
-    Eigen::VectorXd s(p);
-    for (int j = 0; j < p; ++j) s(j) = (theta(free_idx[j]) - theta0(free_idx[j])) / half(free_idx[j]);
-    return s;
-  }
-  Eigen::VectorXd ToTheta(const Eigen::VectorXd& s) const {
-    Eigen::VectorXd th = theta0;
-    for (int j = 0; j < p; ++j) th(free_idx[j]) += half(free_idx[j]) * s(j);
-    return th;
-  }
-};
+Eigen::VectorXd Scaled::ToTheta(const Eigen::VectorXd& s) const {
+  Eigen::VectorXd th = theta0;
+  for (int j = 0; j < p; ++j) th(free_idx[j]) += half(free_idx[j]) * s(j);
+  return th;
+}
 
 Scaled MakeScaled(const MpqpProblem& pr) {
   Scaled S;
@@ -123,24 +106,19 @@ Scaled MakeScaled(const MpqpProblem& pr) {
   return S;
 }
 
-using Key = std::string;
 Key MakeKey(const std::vector<int>& W, int m) {
   std::vector<std::uint64_t> words((m + 63) / 64, 0);
   for (int i : W) words[i / 64] |= std::uint64_t{1} << (i % 64);
   return Key(reinterpret_cast<const char*>(words.data()), words.size() * 8);
 }
 
-struct Workspace {
-  online::ActiveSetQp qp;
-  ActiveSetLp lp;
-  Eigen::VectorXd fq, lb, ub;
-  Eigen::MatrixXd Gext;
-  Eigen::VectorXd hext;
-  std::vector<char> en_ext;
-  long qp_solves = 0, lp_solves = 0, lp_redundant = 0, ray_facets = 0;
-};
-
-enum class QpOutcome { kOptimal, kInfeasible, kFailure };
+void SetupWorkspace(const Scaled& S, Workspace& ws) {
+  std::string err;
+  online::QpOptions qo;
+  qo.max_iterations = 20 * (S.n + S.m) + 100;
+  if (!ws.qp.Setup(S.H, S.A, {}, qo, &err)) throw std::invalid_argument("mpqp: QP set-up failed: " + err);
+  ws.lb = Eigen::VectorXd::Constant(S.m, -kAbsent);
+}
 
 QpOutcome SolveAt(const Scaled& S, Workspace& ws, const Eigen::VectorXd& s,
                   const std::vector<int>* warm, std::vector<int>* W) {
@@ -168,12 +146,7 @@ QpOutcome SolveAt(const Scaled& S, Workspace& ws, const Eigen::VectorXd& s,
   return QpOutcome::kOptimal;
 }
 
-// A facet to step across: its interior point, unit normal, step and room.
-struct Step {
-  Eigen::VectorXd point, normal;
-  double eps = 0, room = 0;
-  int row = -1;  // the facet's row in its region
-};
+namespace {
 
 // Room along +normal from `point` before another row of {G x <= h} blocks.
 double RoomAlong(const Eigen::MatrixXd& G, const Eigen::VectorXd& h, int skip,
@@ -223,18 +196,6 @@ double FacetCenter(ActiveSetLp& lp, const Eigen::MatrixXd& G, const Eigen::Vecto
     if (i != row && Ge(i, d) > 1e-12) r = std::min(r, (h(i) - G.row(i).dot(*center)) / Ge(i, d));
   return r;
 }
-
-struct RegionS {  // a region in s coordinates
-  std::vector<int> W;
-  Eigen::MatrixXd G;
-  Eigen::VectorXd h;
-  std::vector<int> kind;
-  Eigen::VectorXd xc;
-  double radius = 0;
-  std::vector<Step> steps;
-  Eigen::MatrixXd K, KL;  // theta-space laws
-  Eigen::VectorXd k, kl;
-};
 
 // Computes the region of active set W. Returns false when it is empty or
 // lower dimensional.
@@ -457,21 +418,60 @@ std::size_t PeakRss() {
   return 0;
 }
 
-struct Task {
-  Eigen::VectorXd s;
-  int parent = -1;  // region index, -1 for seeds
-  int attempt = 0;
-  Step step;        // valid when parent >= 0
+// Phases A and C on a pool of threads of this process.
+class ThreadExecutor final : public MpqpExecutor {
+ public:
+  explicit ThreadExecutor(int threads) : threads_(threads) {}
+  void Start(const Scaled& S, const MpqpOptions& o) override {
+    S_ = &S;
+    o_ = &o;
+    wss_ = std::vector<Workspace>(threads_);
+    for (auto& ws : wss_) SetupWorkspace(S, ws);
+  }
+  int Parallelism() const override { return threads_; }
+  void SolveQps(const std::vector<const Eigen::VectorXd*>& s,
+                const std::vector<const std::vector<int>*>& warm, std::vector<QpOutcome>* out,
+                std::vector<std::vector<int>>* W) override {
+    out->assign(s.size(), QpOutcome::kFailure);
+    W->assign(s.size(), {});
+    ParallelFor(threads_, static_cast<int>(s.size()), [&](int i, int tid) {
+      (*out)[i] = SolveAt(*S_, wss_[tid], *s[i], warm[i], &(*W)[i]);
+    });
+  }
+  void ComputeRegions(const std::vector<const std::vector<int>*>& W,
+                      const std::vector<const Eigen::VectorXd*>& s, Clock::time_point deadline,
+                      std::vector<RegionResult>* out) override {
+    out->assign(W.size(), RegionResult());
+    std::atomic<bool> time_up{false};
+    ParallelFor(threads_, static_cast<int>(W.size()), [&](int i, int tid) {
+      if (time_up.load(std::memory_order_relaxed)) return;
+      ComputeRegionItem(*S_, *o_, wss_[tid], *W[i], *s[i], &(*out)[i]);
+      if (Clock::now() > deadline) time_up = true;
+    });
+  }
+  void AddCounters(MpqpSummary* sum) override {
+    for (const auto& ws : wss_) {
+      sum->qp_solves += ws.qp_solves;
+      sum->lp_solves += ws.lp_solves;
+      sum->lp_redundant += ws.lp_redundant;
+      sum->ray_facets += ws.ray_facets;
+    }
+  }
+
+ private:
+  int threads_;
+  const Scaled* S_ = nullptr;
+  const MpqpOptions* o_ = nullptr;
+  std::vector<Workspace> wss_;
 };
 
 struct Job {
   int task = 0;
   std::vector<int> W;
   Key key;
-  bool done = false, ok = false;
-  RegionS region;
-  Key final_key;
 };
+
+}  // namespace
 
 std::size_t RegionSBytes(const RegionS& R) {
   std::size_t b = sizeof(RegionS) + R.W.size() * 4 + R.kind.size() * 4;
@@ -480,9 +480,30 @@ std::size_t RegionSBytes(const RegionS& R) {
   return b;
 }
 
-}  // namespace
+void ComputeRegionItem(const Scaled& S, const MpqpOptions& o, Workspace& ws,
+                       const std::vector<int>& W, const Eigen::VectorXd& s, RegionResult* out) {
+  Eigen::VectorXd lam;
+  out->ok = ComputeRegion(S, o, ws, W, s, &out->region, &lam);
+  out->reduced = false;
+  if (!out->ok && lam.size() > 0) {
+    // Degenerate: drop weakly active rows (multiplier ~ 0 at the point).
+    const double tol = o.zero_tolerance * (1.0 + lam.cwiseAbs().maxCoeff());
+    std::vector<int> W2;
+    for (int a = 0; a < lam.size(); ++a)
+      if (lam(a) > tol) W2.push_back(W[a]);
+    if (W2.size() < W.size()) {
+      out->ok = ComputeRegion(S, o, ws, W2, s, &out->region, nullptr);
+      if (out->ok) {
+        out->reduced = true;
+        out->final_W = std::move(W2);
+      }
+    }
+  }
+  out->done = true;
+}
 
-MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
+MpqpSolution SolveMpqpWith(const MpqpProblem& problem, const MpqpOptions& options,
+                           MpqpExecutor& executor, MpqpState* state, MpqpCheckpointSink* checkpoint) {
   if (std::string e = problem.Validate(); !e.empty()) throw std::invalid_argument(e);
   if (std::string e = options.Validate(); !e.empty()) throw std::invalid_argument(e);
   for (const auto& sd : options.seeds)
@@ -492,48 +513,46 @@ MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
   const Scaled S = MakeScaled(problem);
   const MpqpOptions& o = options;
-  int threads = o.threads > 0 ? o.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::max(1, threads);
+  executor.Start(S, o);
+  ActiveSetLp lp;  // facet centres of retries (serial)
 
-  std::vector<Workspace> wss(threads);
-  for (auto& ws : wss) {
-    std::string err;
-    online::QpOptions qo;
-    qo.max_iterations = 20 * (S.n + S.m) + 100;
-    if (!ws.qp.Setup(S.H, S.A, {}, qo, &err)) throw std::invalid_argument("mpqp: QP set-up failed: " + err);
-    ws.lb = Eigen::VectorXd::Constant(S.m, -kAbsent);
-  }
+  MpqpState& st = *state;
+  std::vector<Task>& tasks = st.tasks;
+  std::vector<RegionS>& regions = st.regions;
+  std::unordered_set<Key>& visited = st.visited;
+  std::unordered_set<Key>& lowdim = st.lowdim;
+  std::size_t& region_bytes = st.region_bytes;
+  MpqpSummary& sum = st.summary;
 
-  MpqpSolution sol;
-  MpqpSummary& sum = sol.summary;
-  sum.threads_used = threads;
-
-  // Seeds: user seeds (clipped to the box) then the domain's Chebyshev centre.
-  std::vector<Task> tasks;
-  for (const auto& th : o.seeds) {
-    Task t;
-    t.s = S.ToS(th).cwiseMax(-1.0).cwiseMin(1.0);
-    tasks.push_back(std::move(t));
-  }
-  {
-    Eigen::VectorXd xc;
-    std::vector<char> en(S.Gdom.rows(), 1);
-    const double r = internal::ChebyshevBall(wss[0].lp, S.Gdom, S.hdom, en,
-                                             Eigen::VectorXd::Zero(S.p), 1.0, &xc, &wss[0].Gext,
-                                             &wss[0].hext, &wss[0].en_ext);
+  if (!st.started) {
+    // Seeds: user seeds (clipped to the box) then the domain's Chebyshev centre.
+    for (const auto& th : o.seeds) {
+      Task t;
+      t.s = S.ToS(th).cwiseMax(-1.0).cwiseMin(1.0);
+      tasks.push_back(std::move(t));
+    }
+    Eigen::VectorXd xc, hext;
+    Eigen::MatrixXd Gext;
+    std::vector<char> en(S.Gdom.rows(), 1), en_ext;
+    const double r = internal::ChebyshevBall(lp, S.Gdom, S.hdom, en, Eigen::VectorXd::Zero(S.p), 1.0,
+                                             &xc, &Gext, &hext, &en_ext);
     if (!(r > o.min_radius)) throw std::invalid_argument("mpqp.T: the domain is lower dimensional or empty");
     Task t;
     t.s = xc;
     tasks.push_back(std::move(t));
+    st.started = true;
+  } else {
+    for (const Task& t : tasks)
+      if (t.s.size() != S.p || t.parent >= static_cast<long>(regions.size()))
+        throw std::invalid_argument("mpqp: the resumed state does not match the problem");
   }
 
-  std::vector<RegionS> regions;
-  std::unordered_set<Key> visited, lowdim;
-  std::size_t region_bytes = 0;
   bool stopped = false;
   std::string reason = "complete";
   double last_progress = 0;
-  std::atomic<bool> time_up{false};
+  const Clock::time_point deadline =
+      o.max_seconds >= 1e9 ? Clock::time_point::max()
+                           : t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.max_seconds));
 
   auto make_retry = [&](const Task& t, std::vector<Task>* out) {
     if (t.parent < 0) return;
@@ -549,8 +568,8 @@ MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
       const RegionS& P = regions[t.parent];
       Eigen::VectorXd fc;
       ++sum.facet_centres;
-      const double rf = FacetCenter(wss[0].lp, P.G, P.h, r.step.row, r.step.point, &fc);
-      ++wss[0].lp_solves;
+      const double rf = FacetCenter(lp, P.G, P.h, r.step.row, r.step.point, &fc);
+      ++sum.lp_solves;
       if (rf > o.min_radius) {
         r.step.point = fc;
         r.step.room = RoomAlong(P.G, P.h, r.step.row, fc, r.step.normal);
@@ -577,19 +596,35 @@ MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
     out->push_back(std::move(r));
   };
 
+  // Keys claimed during the current level (undone when a budget stops it).
+  std::vector<Key> level_visited, level_lowdim;
+  MpqpSummary level_start_sum;
+  std::size_t level_start_regions = 0, level_start_bytes = 0;
+  std::vector<QpOutcome> qpOut;
+  std::vector<std::vector<int>> qpW;
+  std::vector<RegionResult> results;
+
   while (!tasks.empty()) {
+    if (checkpoint) checkpoint->Save(st, false);
+    level_start_sum = sum;
+    level_start_regions = regions.size();
+    level_start_bytes = region_bytes;
+    level_visited.clear();
+    level_lowdim.clear();
     ++sum.levels;
-    // Phase A: QPs at the task points (parallel).
-    std::vector<std::vector<int>> qpW(tasks.size());
-    std::vector<QpOutcome> qpOut(tasks.size(), QpOutcome::kFailure);
-    ParallelFor(threads, static_cast<int>(tasks.size()), [&](int i, int tid) {
-      const Task& t = tasks[i];
-      // Retries past the first solve cold: the warm start may steer the dual
-      // active set into a degenerate (lower-dimensional) basis.
-      const std::vector<int>* warm =
-          t.parent >= 0 && t.attempt < 2 ? &regions[t.parent].W : nullptr;
-      qpOut[i] = SolveAt(S, wss[tid], t.s, warm, &qpW[i]);
-    });
+    // Phase A: QPs at the task points (executor).
+    {
+      std::vector<const Eigen::VectorXd*> pts(tasks.size());
+      std::vector<const std::vector<int>*> warm(tasks.size());
+      for (std::size_t i = 0; i < tasks.size(); ++i) {
+        const Task& t = tasks[i];
+        pts[i] = &t.s;
+        // Retries past the first solve cold: the warm start may steer the dual
+        // active set into a degenerate (lower-dimensional) basis.
+        warm[i] = t.parent >= 0 && t.attempt < 2 ? &regions[t.parent].W : nullptr;
+      }
+      executor.SolveQps(pts, warm, &qpOut, &qpW);
+    }
     // Phase B: claim new active sets (serial, in task order).
     std::vector<Job> jobs;
     std::vector<Task> next;
@@ -613,55 +648,47 @@ MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
         continue;
       }
       if (!visited.insert(key).second) continue;
+      level_visited.push_back(key);
       Job j;
       j.task = static_cast<int>(i);
       j.W = std::move(qpW[i]);
       j.key = std::move(key);
       jobs.push_back(std::move(j));
     }
-    // Phase C: regions (parallel).
-    ParallelFor(threads, static_cast<int>(jobs.size()), [&](int i, int tid) {
-      if (time_up.load(std::memory_order_relaxed)) return;
-      Job& j = jobs[i];
-      const Eigen::VectorXd& s = tasks[j.task].s;
-      Eigen::VectorXd lam;
-      j.ok = ComputeRegion(S, o, wss[tid], j.W, s, &j.region, &lam);
-      j.final_key = j.key;
-      if (!j.ok && lam.size() > 0) {
-        // Degenerate: drop weakly active rows (multiplier ~ 0 at the point).
-        const double tol = o.zero_tolerance * (1.0 + lam.cwiseAbs().maxCoeff());
-        std::vector<int> W2;
-        for (int a = 0; a < lam.size(); ++a)
-          if (lam(a) > tol) W2.push_back(j.W[a]);
-        if (W2.size() < j.W.size()) {
-          j.ok = ComputeRegion(S, o, wss[tid], W2, s, &j.region, nullptr);
-          if (j.ok) j.final_key = MakeKey(W2, S.m);
-        }
+    // Phase C: regions (executor).
+    {
+      std::vector<const std::vector<int>*> ws(jobs.size());
+      std::vector<const Eigen::VectorXd*> pts(jobs.size());
+      for (std::size_t i = 0; i < jobs.size(); ++i) {
+        ws[i] = &jobs[i].W;
+        pts[i] = &tasks[jobs[i].task].s;
       }
-      j.done = true;
-      if (elapsed() > o.max_seconds) time_up = true;
-    });
+      executor.ComputeRegions(ws, pts, deadline, &results);
+    }
     // Phase D: accept in order (serial).
     std::size_t ji = 0;
     for (; ji < jobs.size(); ++ji) {
       Job& j = jobs[ji];
-      if (!j.done) break;
+      RegionResult& res = results[ji];
+      if (!res.done) break;
       const Task& t = tasks[j.task];
-      if (!j.ok) {
-        lowdim.insert(j.key);
+      if (!res.ok) {
+        if (lowdim.insert(j.key).second) level_lowdim.push_back(j.key);
         ++sum.lower_dimensional;
         make_retry(t, &next);
         continue;
       }
-      if (j.final_key != j.key) {
-        if (!visited.insert(j.final_key).second) continue;
+      if (res.reduced) {
+        Key fk = MakeKey(res.final_W, S.m);
+        if (!visited.insert(fk).second) continue;
+        level_visited.push_back(std::move(fk));
       }
       if (static_cast<long>(regions.size()) >= o.max_regions) {
         stopped = true;
         reason = "max_regions";
         break;
       }
-      const std::size_t rb = RegionSBytes(j.region);
+      const std::size_t rb = RegionSBytes(res.region);
       if (region_bytes + rb > o.max_memory_bytes) {
         stopped = true;
         reason = "max_memory";
@@ -669,17 +696,17 @@ MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
       }
       region_bytes += rb;
       const int id = static_cast<int>(regions.size());
-      for (Step& st : j.region.steps) {
+      for (Step& sp : res.region.steps) {
         Task nt;
         nt.parent = id;
-        nt.s = st.point + st.eps * st.normal;
-        nt.step = std::move(st);
+        nt.s = sp.point + sp.eps * sp.normal;
+        nt.step = std::move(sp);
         next.push_back(std::move(nt));
       }
-      sum.facets += static_cast<long>(j.region.steps.size());
-      j.region.steps.clear();
-      j.region.steps.shrink_to_fit();
-      regions.push_back(std::move(j.region));
+      sum.facets += static_cast<long>(res.region.steps.size());
+      res.region.steps.clear();
+      res.region.steps.shrink_to_fit();
+      regions.push_back(std::move(res.region));
     }
     if (!stopped && ji < jobs.size()) {
       stopped = true;
@@ -711,11 +738,40 @@ MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
     }
     if (stopped) {
       sum.frontier_left = static_cast<long>(next.size() + (jobs.size() - ji));
+      if (checkpoint) {
+        // Roll the state back to the start of this level (its tasks are still
+        // in `tasks`), save it, then restore the partial level for the output.
+        std::vector<RegionS> tail(std::make_move_iterator(regions.begin() + level_start_regions),
+                                  std::make_move_iterator(regions.end()));
+        regions.resize(level_start_regions);
+        for (const Key& k : level_visited) visited.erase(k);
+        for (const Key& k : level_lowdim) lowdim.erase(k);
+        const MpqpSummary now = sum;
+        const std::size_t bytes_now = region_bytes;
+        sum = level_start_sum;
+        region_bytes = level_start_bytes;
+        executor.AddCounters(&sum);  // evaluation counters of this run so far
+        checkpoint->Save(st, true);
+        sum = now;
+        region_bytes = bytes_now;
+        for (RegionS& R : tail) regions.push_back(std::move(R));
+      }
       break;
     }
     tasks = std::move(next);
   }
+  if (!stopped && checkpoint) {
+    MpqpSummary now = sum;
+    executor.AddCounters(&sum);
+    checkpoint->Save(st, true);  // the finished exploration: a re-run only rebuilds the output
+    sum = now;
+  }
 
+  MpqpSolution sol;
+  sol.summary = sum;
+  MpqpSummary& out_sum = sol.summary;
+  out_sum.threads_used = executor.Parallelism();
+  out_sum.region_bytes = 0;
   // Output in theta coordinates, sorted canonically by active set.
   std::vector<int> order(regions.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
@@ -757,23 +813,28 @@ MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
     cr.kl = std::move(R.kl);
     cr.chebyshev_center = S.ToTheta(R.xc);
     cr.chebyshev_radius = R.radius;
-    sum.region_bytes += cr.bytes();
+    out_sum.region_bytes += cr.bytes();
     sol.regions.push_back(std::move(cr));
     R = RegionS();
   }
-  for (const auto& ws : wss) {
-    sum.qp_solves += ws.qp_solves;
-    sum.lp_solves += ws.lp_solves;
-    sum.lp_redundant += ws.lp_redundant;
-    sum.ray_facets += ws.ray_facets;
-  }
-  sum.regions = static_cast<long>(sol.regions.size());
-  sum.exhausted = !stopped;
-  sum.complete = !stopped && sum.unresolved_steps == 0;
-  sum.stop_reason = stopped ? reason : (sum.unresolved_steps == 0 ? "complete" : "exhausted_with_unresolved_steps");
-  sum.seconds = elapsed();
-  sum.peak_rss_bytes = PeakRss();
+  executor.AddCounters(&out_sum);
+  out_sum.regions = static_cast<long>(sol.regions.size());
+  out_sum.exhausted = !stopped;
+  out_sum.complete = !stopped && out_sum.unresolved_steps == 0;
+  out_sum.stop_reason =
+      stopped ? reason : (out_sum.unresolved_steps == 0 ? "complete" : "exhausted_with_unresolved_steps");
+  out_sum.seconds = elapsed();
+  out_sum.peak_rss_bytes = PeakRss();
   return sol;
+}
+
+}  // namespace internal
+
+MpqpSolution SolveMpqp(const MpqpProblem& problem, const MpqpOptions& options) {
+  int threads = options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
+  internal::ThreadExecutor executor(std::max(1, threads));
+  internal::MpqpState state;
+  return internal::SolveMpqpWith(problem, options, executor, &state, nullptr);
 }
 
 }  // namespace empc::offline
