@@ -131,3 +131,20 @@ add_test(NAME install_consumer_test
            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer_work
            -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
 set_tests_properties(install_consumer_test PROPERTIES LABELS "install" TIMEOUT 600)
+
+# ---- MPI region builder (only when configured with MPI; docs/mpi.md) --------
+if(EMPC_HAVE_MPI AND EMPC_BUILD_TOOLS)
+  add_executable(table_equal mpi/table_equal.cc)
+  target_link_libraries(table_equal PRIVATE empc::regions_io empc_build_flags)
+  # Open MPI's own allocations at exit are not ours to fix: no leak check
+  # under the sanitizers for these runs.
+  set(EMPC_MPI_TEST_ENV "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;ASAN_OPTIONS=detect_leaks=0")
+  foreach(part case1 case2 case3 mpqp)
+    add_test(NAME mpi_equivalence_${part}
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_equivalence_test.sh ${MPIEXEC_EXECUTABLE}
+                     $<TARGET_FILE:empc> $<TARGET_FILE:empc-mpi> $<TARGET_FILE:table_equal>
+                     ${CMAKE_CURRENT_SOURCE_DIR}/data ${part})
+    set_tests_properties(mpi_equivalence_${part} PROPERTIES LABELS mpi TIMEOUT 600
+                         ENVIRONMENT "${EMPC_MPI_TEST_ENV}")
+  endforeach()
+endif()

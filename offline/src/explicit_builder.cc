@@ -45,7 +45,7 @@ regions::Table BuildScenarioTable(const Scenario& scenario, const ScenarioTableO
       bool inside = ((th.array() >= box.theta_lb.array()) && (th.array() <= box.theta_ub.array())).all();
       if (inside) mo.seeds.push_back(th);
     }
-  const MpqpSolution sol = SolveMpqp(problem, mo);
+  const MpqpSolution sol = o.solver ? o.solver(problem, mo) : SolveMpqp(problem, mo);
 
   regions::Table t;
   t.scenario = s.name;
@@ -74,9 +74,10 @@ regions::Table BuildScenarioTable(const Scenario& scenario, const ScenarioTableO
 }
 
 regions::Table BuildMpqpTable(const MpqpProblem& problem, const MpqpOptions& options,
-                              const std::string& name, TableBuildReport* report) {
+                              const std::string& name, TableBuildReport* report,
+                              const MpqpSolverFn& solver) {
   if (auto why = problem.Validate(); !why.empty()) throw std::invalid_argument("mp-QP: " + why);
-  const MpqpSolution sol = SolveMpqp(problem, options);
+  const MpqpSolution sol = solver ? solver(problem, options) : SolveMpqp(problem, options);
   const int n = problem.num_variables(), m = problem.num_constraints(), p = problem.num_parameters();
   regions::Table t;
   t.scenario = name;

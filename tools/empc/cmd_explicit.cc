@@ -11,6 +11,7 @@
 #include "empc/cli_args.h"
 #include "empc/commands.h"
 #include "empc/json_util.h"
+#include "empc/solver_hook.h"
 #include "empc/offline/explicit_builder.h"
 #include "empc/offline/metrics.h"
 #include "empc/offline/simulation.h"
@@ -89,6 +90,7 @@ int RunBuild(const Argv& argv) {
   BudgetFromArgs(a, o.mpqp, true);
   o.table.full_optimiser = a.Flag("full-optimiser");
   o.seed_with_trajectory = !a.Flag("no-seeds");
+  o.solver = MpqpSolver();
   offline::TableBuildReport rep;
   const regions::Table t = offline::BuildScenarioTable(s, o, &rep);
   regions::SaveTable(t, out, kind);
@@ -201,7 +203,7 @@ int RunMpqp(const Argv& argv) {
   offline::MpqpOptions o;
   BudgetFromArgs(a, o, false);
   offline::TableBuildReport rep;
-  const regions::Table t = offline::BuildMpqpTable(p, o, a.positional()[0], &rep);
+  const regions::Table t = offline::BuildMpqpTable(p, o, a.positional()[0], &rep, MpqpSolver());
   regions::SaveTable(t, out, kind);
   json j = SummaryJson(rep);
   j["table"] = out;

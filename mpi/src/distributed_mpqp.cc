@@ -1,0 +1,487 @@
+// SPDX-License-Identifier: MIT
+// Master/worker evaluation of the mp-QP explorer's work items over Boost.MPI,
+// and the master's checkpoints (docs/mpi.md).
+#include "empc/mpi/distributed_mpqp.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <boost/archive/binary_iarchive.hpp>
+#include <boost/archive/binary_oarchive.hpp>
+#include <boost/mpi/packed_iarchive.hpp>
+#include <boost/mpi/packed_oarchive.hpp>
+#include <boost/mpi/status.hpp>
+
+#include "serialize.h"
+
+namespace empc::mpi {
+namespace {
+
+namespace bm = boost::mpi;
+using offline::MpqpOptions;
+using offline::MpqpProblem;
+using offline::MpqpSolution;
+using offline::internal::Clock;
+using offline::internal::MpqpState;
+using offline::internal::QpOutcome;
+using offline::internal::RegionResult;
+using offline::internal::Scaled;
+using offline::internal::Workspace;
+
+// Master -> worker tags; a worker answers kQp / kRegion with kResult.
+enum Tag : int { kProblem = 1, kQp = 2, kRegion = 3, kEndProblem = 4, kQuit = 5, kResult = 6 };
+
+double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
+
+// Evaluation counters (qp/lp solves, redundant LPs, ray facets) of a rank.
+struct Counters {
+  long qp = 0, lp = 0, redundant = 0, ray = 0;
+  template <class Ar>
+  void serialize(Ar& ar, unsigned) {
+    ar & qp & lp & redundant & ray;
+  }
+  static Counters Of(const Workspace& ws) { return {ws.qp_solves, ws.lp_solves, ws.lp_redundant, ws.ray_facets}; }
+};
+
+// What a worker needs to evaluate items: the problem and the tolerances.
+struct ProblemMessage {
+  MpqpProblem problem;
+  MpqpOptions options;
+  template <class Ar>
+  void serialize(Ar& ar, unsigned) {
+    ar & problem & options;
+  }
+};
+
+// A chunk of QP items: indices, points, warm-start sets (empty = cold).
+struct QpChunk {
+  std::vector<int> index;
+  std::vector<Eigen::VectorXd> s;
+  std::vector<std::vector<int>> warm;
+  std::vector<char> has_warm;
+  template <class Ar>
+  void serialize(Ar& ar, unsigned) {
+    ar & index & s & warm & has_warm;
+  }
+};
+struct QpChunkResult {
+  std::vector<int> index;
+  std::vector<int> outcome;
+  std::vector<std::vector<int>> W;
+  Counters counters;
+  template <class Ar>
+  void serialize(Ar& ar, unsigned) {
+    ar & index & outcome & W & counters;
+  }
+};
+struct RegionChunk {
+  std::vector<int> index;
+  std::vector<std::vector<int>> W;
+  std::vector<Eigen::VectorXd> s;
+  template <class Ar>
+  void serialize(Ar& ar, unsigned) {
+    ar & index & W & s;
+  }
+};
+struct RegionChunkResult {
+  std::vector<int> index;
+  std::vector<RegionResult> results;
+  Counters counters;
+  template <class Ar>
+  void serialize(Ar& ar, unsigned) {
+    ar & index & results & counters;
+  }
+};
+
+// ---- worker -------------------------------------------------------------
+
+// Returns false on kQuit.
+bool ServeOneProblem(const bm::communicator& world) {
+  std::unique_ptr<Scaled> S;
+  std::unique_ptr<Workspace> ws;
+  MpqpOptions options;
+  for (;;) {
+    bm::packed_iarchive in(world);
+    const bm::status st = world.recv(0, bm::any_tag, in);
+    switch (st.tag()) {
+      case kQuit:
+        return false;
+      case kProblem: {
+        ProblemMessage pm;
+        in >> pm;
+        options = pm.options;
+        S = std::make_unique<Scaled>(offline::internal::MakeScaled(pm.problem));
+        ws = std::make_unique<Workspace>();
+        offline::internal::SetupWorkspace(*S, *ws);
+        break;
+      }
+      case kEndProblem:
+        return true;
+      case kQp: {
+        QpChunk c;
+        in >> c;
+        QpChunkResult r;
+        r.index = c.index;
+        r.outcome.resize(c.index.size());
+        r.W.resize(c.index.size());
+        for (std::size_t i = 0; i < c.index.size(); ++i) {
+          r.outcome[i] = static_cast<int>(
+              offline::internal::SolveAt(*S, *ws, c.s[i], c.has_warm[i] ? &c.warm[i] : nullptr, &r.W[i]));
+        }
+        r.counters = Counters::Of(*ws);
+        bm::packed_oarchive out(world);
+        out << r;
+        world.send(0, kResult, out);
+        break;
+      }
+      case kRegion: {
+        RegionChunk c;
+        in >> c;
+        RegionChunkResult r;
+        r.index = c.index;
+        r.results.resize(c.index.size());
+        for (std::size_t i = 0; i < c.index.size(); ++i)
+          offline::internal::ComputeRegionItem(*S, options, *ws, c.W[i], c.s[i], &r.results[i]);
+        r.counters = Counters::Of(*ws);
+        bm::packed_oarchive out(world);
+        out << r;
+        world.send(0, kResult, out);
+        break;
+      }
+      default:
+        throw std::runtime_error("empc-mpi worker: unexpected message tag " + std::to_string(st.tag()));
+    }
+  }
+}
+
+// ---- master -------------------------------------------------------------
+
+class MpiExecutor final : public offline::internal::MpqpExecutor {
+ public:
+  MpiExecutor(const bm::communicator& world, const MpqpProblem& problem, const DistributedOptions& d,
+              CommStats* stats)
+      : world_(world), problem_(problem), dist_(d), stats_(stats), worker_counters_(world.size()) {}
+
+  void Start(const Scaled& S, const MpqpOptions& o) override {
+    S_ = &S;
+    o_ = &o;
+    offline::internal::SetupWorkspace(S, ws_);
+    ProblemMessage pm{problem_, o};
+    const auto t = Clock::now();
+    for (int r = 1; r < world_.size(); ++r) {
+      bm::packed_oarchive out(world_);
+      out << pm;
+      world_.send(r, kProblem, out);
+      Sent(out.size());
+    }
+    stats_->comm_seconds += Seconds(t);
+  }
+
+  int Parallelism() const override { return world_.size(); }
+
+  void SolveQps(const std::vector<const Eigen::VectorXd*>& s, const std::vector<const std::vector<int>*>& warm,
+                std::vector<QpOutcome>* out, std::vector<std::vector<int>>* W) override {
+    out->assign(s.size(), QpOutcome::kFailure);
+    W->assign(s.size(), {});
+    Dispatch(
+        static_cast<int>(s.size()), Clock::time_point::max(), kQp,
+        [&](int b, int e, bm::packed_oarchive& ar) {
+          QpChunk c;
+          for (int i = b; i < e; ++i) {
+            c.index.push_back(i);
+            c.s.push_back(*s[i]);
+            c.has_warm.push_back(warm[i] != nullptr);
+            c.warm.push_back(warm[i] ? *warm[i] : std::vector<int>());
+          }
+          ar << c;
+        },
+        [&](int i) { (*out)[i] = offline::internal::SolveAt(*S_, ws_, *s[i], warm[i], &(*W)[i]); },
+        [&](int src, bm::packed_iarchive& ar) {
+          QpChunkResult r;
+          ar >> r;
+          for (std::size_t k = 0; k < r.index.size(); ++k) {
+            (*out)[r.index[k]] = static_cast<QpOutcome>(r.outcome[k]);
+            (*W)[r.index[k]] = std::move(r.W[k]);
+          }
+          worker_counters_[src] = r.counters;
+          return static_cast<long>(r.index.size());
+        });
+  }
+
+  void ComputeRegions(const std::vector<const std::vector<int>*>& W, const std::vector<const Eigen::VectorXd*>& s,
+                      Clock::time_point deadline, std::vector<RegionResult>* out) override {
+    out->assign(W.size(), RegionResult());
+    Dispatch(
+        static_cast<int>(W.size()), deadline, kRegion,
+        [&](int b, int e, bm::packed_oarchive& ar) {
+          RegionChunk c;
+          for (int i = b; i < e; ++i) {
+            c.index.push_back(i);
+            c.W.push_back(*W[i]);
+            c.s.push_back(*s[i]);
+          }
+          ar << c;
+        },
+        [&](int i) { offline::internal::ComputeRegionItem(*S_, *o_, ws_, *W[i], *s[i], &(*out)[i]); },
+        [&](int src, bm::packed_iarchive& ar) {
+          RegionChunkResult r;
+          ar >> r;
+          for (std::size_t k = 0; k < r.index.size(); ++k) {
+            stats_->regions_remote += r.results[k].ok;
+            (*out)[r.index[k]] = std::move(r.results[k]);
+          }
+          worker_counters_[src] = r.counters;
+          return static_cast<long>(r.index.size());
+        });
+  }
+
+  void AddCounters(offline::MpqpSummary* sum) override {
+    Counters total = Counters::Of(ws_);
+    for (int r = 1; r < world_.size(); ++r) {
+      total.qp += worker_counters_[r].qp;
+      total.lp += worker_counters_[r].lp;
+      total.redundant += worker_counters_[r].redundant;
+      total.ray += worker_counters_[r].ray;
+    }
+    sum->qp_solves += total.qp;
+    sum->lp_solves += total.lp;
+    sum->lp_redundant += total.redundant;
+    sum->ray_facets += total.ray;
+  }
+
+  void Finish() {
+    for (int r = 1; r < world_.size(); ++r) world_.send(r, kEndProblem);
+  }
+
+ private:
+  void Sent(std::size_t bytes) {
+    ++stats_->messages_sent;
+    stats_->bytes_sent += static_cast<double>(bytes);
+  }
+
+  // Items [0, count) in chunks: every worker gets a chunk, the master works
+  // on single items itself and hands a returning worker the next chunk
+  // (guided: a quarter of the remainder per rank, at most max_chunk). No
+  // chunk is handed out after `deadline`; its items stay undone.
+  template <class Pack, class Local, class Unpack>
+  void Dispatch(int count, Clock::time_point deadline, int tag, Pack&& pack, Local&& local, Unpack&& unpack) {
+    const int ranks = world_.size();
+    int next = 0, busy = 0;
+    auto chunk = [&] {
+      const int left = count - next;
+      return std::max(1, std::min(dist_.max_chunk, left / (4 * ranks)));
+    };
+    auto send_chunk = [&](int dest) {
+      if (next >= count || Clock::now() > deadline) return false;
+      const int e = std::min(count, next + chunk());
+      const auto t = Clock::now();
+      bm::packed_oarchive out(world_);
+      pack(next, e, out);
+      world_.send(dest, tag, out);
+      Sent(out.size());
+      stats_->comm_seconds += Seconds(t);
+      next = e;
+      ++busy;
+      return true;
+    };
+    auto receive = [&](bool block) {
+      bm::status st;
+      if (block) {
+        const auto tw = Clock::now();
+        st = world_.probe(bm::any_source, kResult);
+        stats_->wait_seconds += Seconds(tw);
+      } else {
+        auto p = world_.iprobe(bm::any_source, kResult);
+        if (!p) return false;
+        st = *p;
+      }
+      const auto t = Clock::now();
+      bm::packed_iarchive in(world_);
+      world_.recv(st.source(), kResult, in);
+      ++stats_->messages_received;
+      stats_->bytes_received += static_cast<double>(in.size());
+      stats_->items_remote += unpack(st.source(), in);
+      --busy;
+      stats_->comm_seconds += Seconds(t);
+      send_chunk(st.source());
+      return true;
+    };
+    for (int r = 1; r < ranks; ++r) send_chunk(r);
+    for (;;) {
+      while (busy > 0 && receive(false)) {
+      }
+      if (next < count && Clock::now() <= deadline) {
+        local(next++);
+        ++stats_->items_local;
+        continue;
+      }
+      if (busy == 0) break;
+      receive(true);
+    }
+  }
+
+  const bm::communicator& world_;
+  const MpqpProblem& problem_;
+  DistributedOptions dist_;
+  CommStats* stats_;
+  const Scaled* S_ = nullptr;
+  const MpqpOptions* o_ = nullptr;
+  Workspace ws_;
+  std::vector<Counters> worker_counters_;
+};
+
+// ---- checkpoints --------------------------------------------------------
+
+constexpr const char* kCheckpointMagic = "empc-mpqp-checkpoint";
+constexpr int kCheckpointVersion = 1;
+
+// FNV-1a of the serialised problem and result-shaping options: a checkpoint
+// only resumes the problem it was written for.
+std::uint64_t Fingerprint(const MpqpProblem& problem, const MpqpOptions& options) {
+  std::ostringstream os;
+  {
+    boost::archive::binary_oarchive ar(os, boost::archive::no_header);
+    MpqpProblem p = problem;
+    MpqpOptions o = options;
+    ar << p << o;
+  }
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : os.str()) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+
+// The state as written: hash sets as sorted vectors (same state, same bytes).
+struct CheckpointFile {
+  std::string magic = kCheckpointMagic;
+  int version = kCheckpointVersion;
+  std::uint64_t fingerprint = 0;
+  std::vector<std::string> visited, lowdim;
+  template <class Ar>
+  void serialize(Ar& ar, unsigned) {
+    ar & magic & version & fingerprint & visited & lowdim;
+  }
+};
+
+class CheckpointWriter final : public offline::internal::MpqpCheckpointSink {
+ public:
+  CheckpointWriter(std::string path, double interval, std::uint64_t fingerprint, CommStats* stats)
+      : path_(std::move(path)), interval_(interval), fingerprint_(fingerprint), stats_(stats) {}
+
+  void Save(const MpqpState& st, bool final) override {
+    if (!final && Seconds(last_) < interval_) return;
+    const auto t = Clock::now();
+    CheckpointFile head;
+    head.fingerprint = fingerprint_;
+    head.visited.assign(st.visited.begin(), st.visited.end());
+    head.lowdim.assign(st.lowdim.begin(), st.lowdim.end());
+    std::sort(head.visited.begin(), head.visited.end());
+    std::sort(head.lowdim.begin(), head.lowdim.end());
+    // Written next to the target, then renamed over it: a reader (or a
+    // re-run after a crash) sees the old or the new file, never a torn one.
+    const std::string tmp = path_ + ".tmp";
+    {
+      std::ofstream os(tmp, std::ios::binary | std::ios::trunc);
+      if (!os) throw std::runtime_error("checkpoint: cannot write '" + tmp + "'");
+      boost::archive::binary_oarchive ar(os);
+      ar << head << st.tasks << st.regions << st.region_bytes << st.summary;
+      os.flush();
+      if (!os) throw std::runtime_error("checkpoint: write to '" + tmp + "' failed");
+    }
+    if (std::rename(tmp.c_str(), path_.c_str()) != 0)
+      throw std::runtime_error("checkpoint: cannot rename '" + tmp + "' to '" + path_ + "'");
+    last_ = Clock::now();
+    ++stats_->checkpoints_written;
+    stats_->checkpoint_seconds += Seconds(t);
+  }
+
+ private:
+  std::string path_;
+  double interval_;
+  std::uint64_t fingerprint_;
+  CommStats* stats_;
+  Clock::time_point last_ = Clock::now();
+};
+
+// Loads `path` into *st; false when it does not exist.
+bool LoadCheckpoint(const std::string& path, std::uint64_t fingerprint, MpqpState* st) {
+  std::ifstream is(path, std::ios::binary);
+  if (!is) return false;
+  CheckpointFile head;
+  try {
+    boost::archive::binary_iarchive ar(is);
+    ar >> head;
+    if (head.magic != kCheckpointMagic || head.version != kCheckpointVersion)
+      throw std::runtime_error("checkpoint '" + path + "': not an empc mp-QP checkpoint (version " +
+                               std::to_string(kCheckpointVersion) + ")");
+    if (head.fingerprint != fingerprint)
+      throw std::runtime_error("checkpoint '" + path +
+                               "': written for a different problem or tolerances (remove it to start afresh)");
+    ar >> st->tasks >> st->regions >> st->region_bytes >> st->summary;
+  } catch (const boost::archive::archive_exception& e) {
+    throw std::runtime_error("checkpoint '" + path + "': corrupt or truncated (" + e.what() + ")");
+  } catch (const std::bad_alloc&) {
+    throw std::runtime_error("checkpoint '" + path + "': corrupt or truncated (impossible sizes)");
+  }
+  st->visited.insert(head.visited.begin(), head.visited.end());
+  st->lowdim.insert(head.lowdim.begin(), head.lowdim.end());
+  // Structural checks the solver relies on (indices into the region list).
+  const long nr = static_cast<long>(st->regions.size());
+  for (const auto& t : st->tasks)
+    if (t.parent < -1 || t.parent >= nr || t.attempt < 0)
+      throw std::runtime_error("checkpoint '" + path + "': corrupt (bad task)");
+  st->started = true;
+  return true;
+}
+
+}  // namespace
+
+MpqpSolution SolveDistributed(const bm::communicator& world, const MpqpProblem& problem,
+                              const MpqpOptions& options, const DistributedOptions& dist, CommStats* stats) {
+  if (world.rank() != 0) throw std::logic_error("SolveDistributed: call on rank 0 only");
+  if (!(dist.checkpoint_seconds >= 0)) throw std::invalid_argument("checkpoint_seconds must be >= 0");
+  if (dist.max_chunk < 1) throw std::invalid_argument("max_chunk must be >= 1");
+  CommStats local;
+  if (!stats) stats = &local;
+  *stats = CommStats();
+  stats->ranks = world.size();
+  if (std::string e = problem.Validate(); !e.empty()) throw std::invalid_argument(e);
+  MpqpState state;
+  std::unique_ptr<CheckpointWriter> writer;
+  if (!dist.checkpoint.empty()) {
+    const std::uint64_t fp = Fingerprint(problem, options);
+    if (dist.resume && LoadCheckpoint(dist.checkpoint, fp, &state)) {
+      stats->resumed = true;
+      stats->resumed_regions = static_cast<long>(state.regions.size());
+    }
+    writer = std::make_unique<CheckpointWriter>(dist.checkpoint, dist.checkpoint_seconds, fp, stats);
+  }
+  MpiExecutor executor(world, problem, dist, stats);
+  struct EndGuard {  // workers leave the problem whatever happens
+    MpiExecutor& e;
+    bool started = false;
+    ~EndGuard() {
+      if (started) e.Finish();
+    }
+  } guard{executor};
+  // Start() broadcasts the problem; the guard ends it even when the solver throws.
+  guard.started = true;
+  return offline::internal::SolveMpqpWith(problem, options, executor, &state, writer.get());
+}
+
+void ServeWorkers(const bm::communicator& world) {
+  while (ServeOneProblem(world)) {
+  }
+}
+
+void ReleaseWorkers(const bm::communicator& world) {
+  for (int r = 1; r < world.size(); ++r) world.send(r, kQuit);
+}
+
+}  // namespace empc::mpi
