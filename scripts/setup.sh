@@ -15,6 +15,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev   # tests and benchmarks
   gnuplot-nox              # plots (PNG via pngcairo)
   clang libclang-rt-14-dev # libFuzzer target for the table loader
+  openmpi-bin libopenmpi-dev libboost-mpi-dev   # empc-mpi: region building over MPI ranks (optional: EMPC_WITH_MPI)
 )
 
 if [ "${EMPC_SKIP_APT:-0}" != 1 ]; then
