@@ -8,15 +8,18 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <boost/archive/binary_iarchive.hpp>
 #include <boost/archive/binary_oarchive.hpp>
 #include <boost/mpi/packed_iarchive.hpp>
 #include <boost/mpi/packed_oarchive.hpp>
+#include <boost/mpi/request.hpp>
 #include <boost/mpi/status.hpp>
 
 #include "serialize.h"
@@ -102,6 +105,22 @@ struct RegionChunkResult {
 
 // ---- worker -------------------------------------------------------------
 
+// Receives the master's next message without spinning a core while idle
+// (Open MPI's blocking receive busy-polls: during the master's serial phases
+// and its table build that would take the core from it): poll, yield, then
+// sleep with backoff up to 200 us.
+bm::status WaitFromMaster(const bm::communicator& world, bm::packed_iarchive& in) {
+  int idle = 0;
+  for (;;) {
+    if (auto p = world.iprobe(0, bm::any_tag)) return world.recv(0, p->tag(), in);
+    if (++idle < 50) {
+      std::this_thread::yield();
+    } else {
+      std::this_thread::sleep_for(std::chrono::microseconds(std::min(200, 10 * (idle - 49))));
+    }
+  }
+}
+
 // Returns false on kQuit.
 bool ServeOneProblem(const bm::communicator& world) {
   std::unique_ptr<Scaled> S;
@@ -109,7 +128,7 @@ bool ServeOneProblem(const bm::communicator& world) {
   MpqpOptions options;
   for (;;) {
     bm::packed_iarchive in(world);
-    const bm::status st = world.recv(0, bm::any_tag, in);
+    const bm::status st = WaitFromMaster(world, in);
     switch (st.tag()) {
       case kQuit:
         return false;
@@ -181,7 +200,7 @@ class MpiExecutor final : public offline::internal::MpqpExecutor {
       world_.send(r, kProblem, out);
       Sent(out.size());
     }
-    stats_->comm_seconds += Seconds(t);
+    stats_->send_seconds += Seconds(t);
   }
 
   int Parallelism() const override { return world_.size(); }
@@ -266,54 +285,73 @@ class MpiExecutor final : public offline::internal::MpqpExecutor {
     stats_->bytes_sent += static_cast<double>(bytes);
   }
 
-  // Items [0, count) in chunks: every worker gets a chunk, the master works
-  // on single items itself and hands a returning worker the next chunk
-  // (guided: a quarter of the remainder per rank, at most max_chunk). No
-  // chunk is handed out after `deadline`; its items stay undone.
+  // Items [0, count) in chunks: every worker holds up to two chunks (so it
+  // has the next one while its result travels), the master works on single
+  // items itself and tops a worker up when a result comes back (guided
+  // chunks: a quarter of the remainder per rank, at most max_chunk). Chunks
+  // go out with isend (a rendezvous would wait for a busy worker); the
+  // archive lives in the rank's slot until the next send to that rank.
+  // No chunk is handed out after `deadline`; its items stay undone.
   template <class Pack, class Local, class Unpack>
   void Dispatch(int count, Clock::time_point deadline, int tag, Pack&& pack, Local&& local, Unpack&& unpack) {
+    constexpr int kDepth = 2;
     const int ranks = world_.size();
     int next = 0, busy = 0;
+    struct Slot {
+      std::unique_ptr<bm::packed_oarchive> archive;
+      bm::request request;
+      bool pending = false;
+    };
+    std::vector<std::vector<Slot>> slots(ranks);
+    for (auto& rs : slots) rs.resize(kDepth);
+    std::vector<int> in_flight(ranks, 0), oldest(ranks, 0);
     auto chunk = [&] {
       const int left = count - next;
       return std::max(1, std::min(dist_.max_chunk, left / (4 * ranks)));
     };
     auto send_chunk = [&](int dest) {
-      if (next >= count || Clock::now() > deadline) return false;
+      if (next >= count || Clock::now() > deadline || in_flight[dest] >= kDepth) return false;
       const int e = std::min(count, next + chunk());
       const auto t = Clock::now();
-      bm::packed_oarchive out(world_);
-      pack(next, e, out);
-      world_.send(dest, tag, out);
-      Sent(out.size());
-      stats_->comm_seconds += Seconds(t);
+      Slot& sl = slots[dest][(oldest[dest] + in_flight[dest]) % kDepth];
+      if (sl.pending) sl.request.wait();  // long done: its result has come back
+      sl.archive = std::make_unique<bm::packed_oarchive>(world_);
+      pack(next, e, *sl.archive);
+      sl.request = world_.isend(dest, tag, *sl.archive);
+      sl.pending = true;
+      Sent(sl.archive->size());
+      stats_->send_seconds += Seconds(t);
       next = e;
       ++busy;
+      ++in_flight[dest];
       return true;
     };
     auto receive = [&](bool block) {
-      bm::status st;
-      if (block) {
-        const auto tw = Clock::now();
-        st = world_.probe(bm::any_source, kResult);
-        stats_->wait_seconds += Seconds(tw);
-      } else {
-        auto p = world_.iprobe(bm::any_source, kResult);
-        if (!p) return false;
-        st = *p;
+      boost::optional<bm::status> st;
+      const auto tp = Clock::now();
+      for (int idle = 0;; ++idle) {
+        st = world_.iprobe(bm::any_source, kResult);
+        if (st || !block) break;
+        if (idle > 100) std::this_thread::yield();
       }
+      (block ? stats_->wait_seconds : stats_->probe_seconds) += Seconds(tp);
+      if (!st) return false;
       const auto t = Clock::now();
+      const int src = st->source();
       bm::packed_iarchive in(world_);
-      world_.recv(st.source(), kResult, in);
+      world_.recv(src, kResult, in);
       ++stats_->messages_received;
       stats_->bytes_received += static_cast<double>(in.size());
-      stats_->items_remote += unpack(st.source(), in);
+      stats_->items_remote += unpack(src, in);
       --busy;
-      stats_->comm_seconds += Seconds(t);
-      send_chunk(st.source());
+      --in_flight[src];
+      oldest[src] = (oldest[src] + 1) % kDepth;  // results come back in send order
+      stats_->receive_seconds += Seconds(t);
+      send_chunk(src);
       return true;
     };
-    for (int r = 1; r < ranks; ++r) send_chunk(r);
+    for (int d = 0; d < kDepth; ++d)
+      for (int r = 1; r < ranks; ++r) send_chunk(r);
     for (;;) {
       while (busy > 0 && receive(false)) {
       }
@@ -325,6 +363,9 @@ class MpiExecutor final : public offline::internal::MpqpExecutor {
       if (busy == 0) break;
       receive(true);
     }
+    for (auto& rs : slots)
+      for (Slot& sl : rs)
+        if (sl.pending) sl.request.wait();
   }
 
   const bm::communicator& world_;
@@ -472,7 +513,9 @@ MpqpSolution SolveDistributed(const bm::communicator& world, const MpqpProblem& 
   } guard{executor};
   // Start() broadcasts the problem; the guard ends it even when the solver throws.
   guard.started = true;
-  return offline::internal::SolveMpqpWith(problem, options, executor, &state, writer.get());
+  MpqpSolution sol = offline::internal::SolveMpqpWith(problem, options, executor, &state, writer.get());
+  stats->comm_seconds = stats->send_seconds + stats->receive_seconds + stats->probe_seconds;
+  return sol;
 }
 
 void ServeWorkers(const bm::communicator& world) {

@@ -127,6 +127,9 @@ int RunMaster(const boost::mpi::communicator& world, const empc::cli::Argv& argv
                                 {"bytes_per_new_region", (stats.bytes_sent + stats.bytes_received) / new_regions},
                                 {"comm_seconds", stats.comm_seconds},
                                 {"comm_us_per_new_region", 1e6 * stats.comm_seconds / new_regions},
+                                {"send_seconds", stats.send_seconds},
+                                {"receive_seconds", stats.receive_seconds},
+                                {"probe_seconds", stats.probe_seconds},
                                 {"wait_seconds", stats.wait_seconds},
                                 {"checkpoints_written", stats.checkpoints_written},
                                 {"checkpoint_seconds", stats.checkpoint_seconds}};

@@ -38,7 +38,10 @@ struct CommStats {
   int ranks = 1;
   long messages_sent = 0, messages_received = 0;
   double bytes_sent = 0, bytes_received = 0;
-  double comm_seconds = 0;          ///< packing, sending, receiving, unpacking on the master
+  double comm_seconds = 0;          ///< send + receive + probe: the master's communication time
+  double send_seconds = 0;          ///< packing and sending work chunks
+  double receive_seconds = 0;       ///< receiving and unpacking results
+  double probe_seconds = 0;         ///< polling for results between own items
   double wait_seconds = 0;          ///< master idle, waiting for a worker's chunk (not comm cost)
   long items_local = 0, items_remote = 0;   ///< work items computed by the master / by workers
   long regions_remote = 0;          ///< regions received from workers
