@@ -47,6 +47,7 @@ include(GNUInstallDirs)
 add_subdirectory(regions)
 add_subdirectory(online)
 add_subdirectory(deploy)
+add_subdirectory(bundle)
 add_subdirectory(offline)
 
 set(EMPC_HAVE_MPI OFF)

@@ -55,6 +55,12 @@ empc_add_gtest(offline_mpqp_certify_test SOURCES offline/mpqp_certify_test.cc
 empc_add_gtest(offline_explicit_equivalence_test SOURCES offline/explicit_equivalence_test.cc
                LIBS empc::offline LABELS explicit)
 
+# ---- build jobs, bundles, gain scheduling (issue 6) ---------------------------
+empc_add_gtest(offline_build_jobs_test SOURCES offline/build_jobs_test.cc
+               LIBS empc::offline empc::bundle LABELS deploy)
+empc_add_gtest(offline_scheduling_test SOURCES offline/scheduling_test.cc
+               LIBS empc::offline empc::bundle LABELS deploy)
+
 # ---- online -----------------------------------------------------------------
 # Unit tests + allocation proof: the solver sources are compiled into the test
 # with EIGEN_RUNTIME_NO_MALLOC, and support/malloc_counter.cc replaces the
@@ -121,6 +127,9 @@ if(EMPC_BUILD_TOOLS)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_explicit_test.sh $<TARGET_FILE:empc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data)
   set_tests_properties(cli_explicit_test PROPERTIES LABELS explicit TIMEOUT 900)
+  add_test(NAME cli_bundle_test
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_bundle_test.sh $<TARGET_FILE:empc>)
+  set_tests_properties(cli_bundle_test PROPERTIES LABELS deploy TIMEOUT 300)
 endif()
 
 # ---- install + find_package consumer ----------------------------------------

@@ -12,10 +12,12 @@ add_library(empc_cli STATIC
   empc/cmd_explicit.cc
   empc/cmd_compare.cc
   empc/cmd_certify.cc
+  empc/cmd_bundle.cc
   empc/cmd_model_study.cc
   empc/gnuplot_plot.cc
 )
-target_link_libraries(empc_cli PUBLIC empc::offline empc::online empc::regions_io nlohmann_json::nlohmann_json
+target_link_libraries(empc_cli PUBLIC empc::offline empc::online empc::regions_io empc::bundle
+                                      nlohmann_json::nlohmann_json
                                PRIVATE empc_build_flags)
 target_include_directories(empc_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
