@@ -156,6 +156,10 @@ if(EMPC_HAVE_MPI AND EMPC_BUILD_TOOLS)
     set_tests_properties(mpi_equivalence_${part} PROPERTIES LABELS mpi TIMEOUT 600
                          ENVIRONMENT "${EMPC_MPI_TEST_ENV}")
   endforeach()
+  add_test(NAME mpi_jobs
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_jobs_test.sh ${MPIEXEC_EXECUTABLE}
+                   $<TARGET_FILE:empc> $<TARGET_FILE:empc-mpi>)
+  set_tests_properties(mpi_jobs PROPERTIES LABELS mpi TIMEOUT 600 ENVIRONMENT "${EMPC_MPI_TEST_ENV}")
   foreach(part budget kill)
     add_test(NAME mpi_resume_${part}
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_resume_test.sh ${MPIEXEC_EXECUTABLE}

@@ -22,9 +22,30 @@
 #include <boost/mpi/request.hpp>
 #include <boost/mpi/status.hpp>
 
+#include "protocol.h"
 #include "serialize.h"
 
 namespace empc::mpi {
+namespace internal {
+
+// Receives the master's next message without spinning a core while idle
+// (Open MPI's blocking receive busy-polls: during the master's serial phases
+// and its table build that would take the core from it): poll, yield, then
+// sleep with backoff up to 200 us.
+boost::mpi::status WaitFromMaster(const boost::mpi::communicator& world, boost::mpi::packed_iarchive& in) {
+  int idle = 0;
+  for (;;) {
+    if (auto p = world.iprobe(0, boost::mpi::any_tag)) return world.recv(0, p->tag(), in);
+    if (++idle < 50) {
+      std::this_thread::yield();
+    } else {
+      std::this_thread::sleep_for(std::chrono::microseconds(std::min(200, 10 * (idle - 49))));
+    }
+  }
+}
+
+}  // namespace internal
+
 namespace {
 
 namespace bm = boost::mpi;
@@ -38,8 +59,7 @@ using offline::internal::RegionResult;
 using offline::internal::Scaled;
 using offline::internal::Workspace;
 
-// Master -> worker tags; a worker answers kQp / kRegion with kResult.
-enum Tag : int { kProblem = 1, kQp = 2, kRegion = 3, kEndProblem = 4, kQuit = 5, kResult = 6 };
+using namespace internal;  // NOLINT: tags and worker helpers
 
 double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
 
@@ -105,44 +125,23 @@ struct RegionChunkResult {
 
 // ---- worker -------------------------------------------------------------
 
-// Receives the master's next message without spinning a core while idle
-// (Open MPI's blocking receive busy-polls: during the master's serial phases
-// and its table build that would take the core from it): poll, yield, then
-// sleep with backoff up to 200 us.
-bm::status WaitFromMaster(const bm::communicator& world, bm::packed_iarchive& in) {
-  int idle = 0;
-  for (;;) {
-    if (auto p = world.iprobe(0, bm::any_tag)) return world.recv(0, p->tag(), in);
-    if (++idle < 50) {
-      std::this_thread::yield();
-    } else {
-      std::this_thread::sleep_for(std::chrono::microseconds(std::min(200, 10 * (idle - 49))));
-    }
-  }
-}
-
-// Returns false on kQuit.
-bool ServeOneProblem(const bm::communicator& world) {
-  std::unique_ptr<Scaled> S;
-  std::unique_ptr<Workspace> ws;
-  MpqpOptions options;
+// A problem's work items, until kEndProblem (true) or kQuit (false; the
+// master gave up). The kProblem message is `first`.
+bool ServeProblem(const bm::communicator& world, bm::packed_iarchive& first) {
+  ProblemMessage pm;
+  first >> pm;
+  const MpqpOptions options = pm.options;
+  const Scaled S = offline::internal::MakeScaled(pm.problem);
+  Workspace ws;
+  offline::internal::SetupWorkspace(S, ws);
   for (;;) {
     bm::packed_iarchive in(world);
     const bm::status st = WaitFromMaster(world, in);
     switch (st.tag()) {
-      case kQuit:
-        return false;
-      case kProblem: {
-        ProblemMessage pm;
-        in >> pm;
-        options = pm.options;
-        S = std::make_unique<Scaled>(offline::internal::MakeScaled(pm.problem));
-        ws = std::make_unique<Workspace>();
-        offline::internal::SetupWorkspace(*S, *ws);
-        break;
-      }
       case kEndProblem:
         return true;
+      case kQuit:
+        return false;
       case kQp: {
         QpChunk c;
         in >> c;
@@ -152,9 +151,9 @@ bool ServeOneProblem(const bm::communicator& world) {
         r.W.resize(c.index.size());
         for (std::size_t i = 0; i < c.index.size(); ++i) {
           r.outcome[i] = static_cast<int>(
-              offline::internal::SolveAt(*S, *ws, c.s[i], c.has_warm[i] ? &c.warm[i] : nullptr, &r.W[i]));
+              offline::internal::SolveAt(S, ws, c.s[i], c.has_warm[i] ? &c.warm[i] : nullptr, &r.W[i]));
         }
-        r.counters = Counters::Of(*ws);
+        r.counters = Counters::Of(ws);
         bm::packed_oarchive out(world);
         out << r;
         world.send(0, kResult, out);
@@ -167,8 +166,8 @@ bool ServeOneProblem(const bm::communicator& world) {
         r.index = c.index;
         r.results.resize(c.index.size());
         for (std::size_t i = 0; i < c.index.size(); ++i)
-          offline::internal::ComputeRegionItem(*S, options, *ws, c.W[i], c.s[i], &r.results[i]);
-        r.counters = Counters::Of(*ws);
+          offline::internal::ComputeRegionItem(S, options, ws, c.W[i], c.s[i], &r.results[i]);
+        r.counters = Counters::Of(ws);
         bm::packed_oarchive out(world);
         out << r;
         world.send(0, kResult, out);
@@ -519,7 +518,23 @@ MpqpSolution SolveDistributed(const bm::communicator& world, const MpqpProblem& 
 }
 
 void ServeWorkers(const bm::communicator& world) {
-  while (ServeOneProblem(world)) {
+  for (;;) {
+    bm::packed_iarchive in(world);
+    const bm::status st = WaitFromMaster(world, in);
+    switch (st.tag()) {
+      case kQuit:
+        return;
+      case kProblem:
+        if (!ServeProblem(world, in)) return;
+        break;
+      case kJobSet:
+        if (!ServeJobs(world, in)) return;
+        break;
+      case kEndProblem:  // the master failed before sending its problem
+        break;
+      default:
+        throw std::runtime_error("empc-mpi worker: unexpected message tag " + std::to_string(st.tag()));
+    }
   }
 }
 

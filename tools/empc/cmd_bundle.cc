@@ -21,6 +21,7 @@
 #include "empc/offline/metrics.h"
 #include "empc/offline/simulation.h"
 #include "empc/sim_output.h"
+#include "empc/solver_hook.h"
 
 extern char** environ;  // for posix_spawnp (POSIX)
 
@@ -127,7 +128,8 @@ int RunBuildJobs(const Argv& argv) {
                    r.status == offline::JobOutcome::Status::kBuilt
                        ? (", " + std::to_string(r.seconds).substr(0, 5) + " s").c_str() : "");
   };
-  const std::vector<offline::JobOutcome> outcomes = offline::RunJobs(set, out, o);
+  const std::vector<offline::JobOutcome> outcomes =
+      JobsRunner() ? JobsRunner()(a.String("jobs"), set, out, o) : offline::RunJobs(set, out, o);
   int built = 0, skipped = 0, failed = 0;
   json list = json::array();
   for (std::size_t i = 0; i < outcomes.size(); ++i) {

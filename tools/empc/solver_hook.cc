@@ -8,4 +8,9 @@ offline::MpqpSolverFn& MpqpSolver() {
   return solver;
 }
 
+JobsRunnerFn& JobsRunner() {
+  static JobsRunnerFn runner;
+  return runner;
+}
+
 }  // namespace empc::cli

@@ -24,11 +24,13 @@ namespace {
 const char* kHelp =
     "usage: mpirun -np K empc-mpi [--checkpoint FILE] [--checkpoint-seconds S] [--no-resume]\n"
     "                             [--max-chunk C] [--mpi-stats FILE.json]\n"
-    "                             build ... | mpqp solve ...\n\n"
+    "                             build ... | build --jobs FILE --out DIR | mpqp solve ...\n\n"
     "Runs `empc build` / `empc mpqp solve` (same options, same table) with the\n"
     "mp-QP exploration spread over the MPI ranks: rank 0 keeps the frontier and\n"
     "the regions, every rank evaluates QPs and regions in dynamically assigned\n"
-    "chunks. One rank per core (--threads is not used).\n\n"
+    "chunks. One rank per core (--threads is not used). With --jobs, whole jobs\n"
+    "of the job file go to the ranks one at a time (same bundle as empc build\n"
+    "--jobs; finished jobs are skipped, so a re-run resumes).\n\n"
     "  --checkpoint FILE         write the explorer state to FILE (atomically) at level\n"
     "                            boundaries and when a budget stops; resume from it if it exists\n"
     "  --checkpoint-seconds S    least time between periodic checkpoints (default 30; 0 = every level)\n"
@@ -91,6 +93,10 @@ int RunMaster(const boost::mpi::communicator& world, const empc::cli::Argv& argv
   long regions = 0;
   double seconds = 0;
   bool solved = false;
+  empc::cli::JobsRunner() = [&](const std::string& job_file, const empc::offline::JobSet& set,
+                                const std::string& dir, const empc::offline::RunJobsOptions& o) {
+    return empc::mpi::RunJobsDistributed(world, job_file, set, dir, o);
+  };
   empc::cli::MpqpSolver() = [&](const empc::offline::MpqpProblem& p, const empc::offline::MpqpOptions& o) {
     empc::offline::MpqpSolution sol = empc::mpi::SolveDistributed(world, p, o, dist, &stats);
     regions = sol.summary.regions;
@@ -143,7 +149,8 @@ int RunMaster(const boost::mpi::communicator& world, const empc::cli::Argv& argv
 }  // namespace
 
 int main(int argc, char** argv) {
-  boost::mpi::environment env(argc, argv);
+  // Funneled: rank 0 builds jobs of a job file on a thread that calls no MPI.
+  boost::mpi::environment env(argc, argv, boost::mpi::threading::funneled);
   boost::mpi::communicator world;
   if (world.rank() != 0) {
     try {

@@ -22,6 +22,7 @@
 
 #include <boost/mpi/communicator.hpp>
 
+#include "empc/offline/build_jobs.h"
 #include "empc/offline/mpqp.h"
 
 namespace empc::mpi {
@@ -59,7 +60,21 @@ offline::MpqpSolution SolveDistributed(const boost::mpi::communicator& world,
                                        const offline::MpqpOptions& options,
                                        const DistributedOptions& dist, CommStats* stats = nullptr);
 
-/// Ranks != 0: evaluate work items for the master until ReleaseWorkers.
+/// Rank 0: runs the jobs of a job file over all ranks (whole jobs, one per
+/// message, dynamically; rank 0 builds jobs on a thread of its own while it
+/// serves the others). Same contract and files as offline::RunJobs: finished
+/// jobs (input hash in the table) are skipped, each table is written
+/// atomically by rank 0 as soon as it arrives and the manifest is rewritten,
+/// so a rank that dies loses only the jobs in progress. The workers expand
+/// the job file themselves (text and base directory sent by rank 0; scenario
+/// files it names must be readable on every node) and check every job's
+/// input hash. Needs MPI_THREAD_FUNNELED (the worker thread calls no MPI).
+std::vector<offline::JobOutcome> RunJobsDistributed(const boost::mpi::communicator& world,
+                                                    const std::string& job_file, const offline::JobSet& set,
+                                                    const std::string& dir,
+                                                    const offline::RunJobsOptions& options);
+
+/// Ranks != 0: evaluate work items and jobs for the master until ReleaseWorkers.
 void ServeWorkers(const boost::mpi::communicator& world);
 
 /// Rank 0: lets every worker return from ServeWorkers.
