@@ -450,7 +450,8 @@ class CheckpointWriter final : public offline::internal::MpqpCheckpointSink {
 };
 
 // Loads `path` into *st; false when it does not exist.
-bool LoadCheckpoint(const std::string& path, std::uint64_t fingerprint, MpqpState* st) {
+bool LoadCheckpoint(const std::string& path, std::uint64_t fingerprint, const MpqpProblem& problem,
+                    MpqpState* st) {
   std::ifstream is(path, std::ios::binary);
   if (!is) return false;
   CheckpointFile head;
@@ -468,14 +469,37 @@ bool LoadCheckpoint(const std::string& path, std::uint64_t fingerprint, MpqpStat
     throw std::runtime_error("checkpoint '" + path + "': corrupt or truncated (" + e.what() + ")");
   } catch (const std::bad_alloc&) {
     throw std::runtime_error("checkpoint '" + path + "': corrupt or truncated (impossible sizes)");
+  } catch (const std::length_error&) {
+    throw std::runtime_error("checkpoint '" + path + "': corrupt or truncated (impossible sizes)");
   }
+  // Structural checks of everything the solver indexes with (the fingerprint
+  // matched, so only a damaged file fails them).
+  const int m = problem.num_constraints(), pf = problem.num_parameters(), n = problem.num_variables();
+  int p = 0;
+  for (int i = 0; i < pf; ++i) p += problem.theta_ub(i) > problem.theta_lb(i);
+  const std::size_t key_bytes = static_cast<std::size_t>((m + 63) / 64) * 8;
+  auto bad = [&](const char* what) {
+    return std::runtime_error("checkpoint '" + path + "': corrupt (" + what + ")");
+  };
+  for (const auto& R : st->regions) {
+    if (!std::is_sorted(R.W.begin(), R.W.end()) || (!R.W.empty() && (R.W.front() < 0 || R.W.back() >= m)))
+      throw bad("active set");
+    if (R.G.cols() != p || R.h.size() != R.G.rows() || static_cast<Eigen::Index>(R.kind.size()) != R.G.rows() ||
+        R.xc.size() != p || R.K.rows() != n || R.K.cols() != pf)
+      throw bad("region sizes");
+  }
+  const long nr = static_cast<long>(st->regions.size());
+  for (const auto& t : st->tasks) {
+    if (t.parent < -1 || t.parent >= nr || t.attempt < 0 || t.s.size() != p) throw bad("frontier task");
+    if (t.parent >= 0 && (t.step.point.size() != p || t.step.normal.size() != p || t.step.row < -1 ||
+                          t.step.row >= st->regions[t.parent].G.rows()))
+      throw bad("frontier step");
+  }
+  for (const auto* keys : {&head.visited, &head.lowdim})
+    for (const std::string& k : *keys)
+      if (k.size() != key_bytes) throw bad("active-set key");
   st->visited.insert(head.visited.begin(), head.visited.end());
   st->lowdim.insert(head.lowdim.begin(), head.lowdim.end());
-  // Structural checks the solver relies on (indices into the region list).
-  const long nr = static_cast<long>(st->regions.size());
-  for (const auto& t : st->tasks)
-    if (t.parent < -1 || t.parent >= nr || t.attempt < 0)
-      throw std::runtime_error("checkpoint '" + path + "': corrupt (bad task)");
   st->started = true;
   return true;
 }
@@ -496,7 +520,7 @@ MpqpSolution SolveDistributed(const bm::communicator& world, const MpqpProblem& 
   std::unique_ptr<CheckpointWriter> writer;
   if (!dist.checkpoint.empty()) {
     const std::uint64_t fp = Fingerprint(problem, options);
-    if (dist.resume && LoadCheckpoint(dist.checkpoint, fp, &state)) {
+    if (dist.resume && LoadCheckpoint(dist.checkpoint, fp, problem, &state)) {
       stats->resumed = true;
       stats->resumed_regions = static_cast<long>(state.regions.size());
     }

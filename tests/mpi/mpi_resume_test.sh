@@ -5,7 +5,8 @@
 #           the stopped level), resume with -np 3 and the full budget;
 #   kill:   kill -9 one worker rank of a running build once a checkpoint
 #           exists (the job dies), resume with -np 2;
-#   a checkpoint of another problem is refused with a one-line error.
+#   a truncated checkpoint or one of another problem is refused with a
+#   one-line error.
 set -u
 MPIRUN="$1"; EMPC="$2"; EMPC_MPI="$3"; TABLE_EQUAL="$4"; PART="$5"  # budget|kill
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
@@ -35,6 +36,13 @@ s = json.load(open(sys.argv[1]))
 assert s["resumed"] and 0 < s["resumed_regions"] <= 400, s
 print("ok   resumed from", s["resumed_regions"], "regions")
 PY
+  # A truncated checkpoint is a one-line error, not a crash.
+  head -c $(( $(stat -c %s "$W/c.ckpt") / 2 )) "$W/c.ckpt" > "$W/t.ckpt"
+  "$MPIRUN" --oversubscribe -np 2 "$EMPC_MPI" --checkpoint "$W/t.ckpt" build "${PROBLEM[@]}" \
+    --out "$W/x.empc" --quiet >/dev/null 2>"$W/err"
+  if [ $? = 1 ] && [ "$(grep -c '^empc-mpi' "$W/err")" = 1 ] && grep -q "corrupt" "$W/err"; then
+    echo "ok   truncated checkpoint: $(grep '^empc-mpi' "$W/err")"
+  else echo "FAIL truncated checkpoint"; cat "$W/err"; fail=1; fi
   # A checkpoint is tied to its problem.
   "$MPIRUN" --oversubscribe -np 2 "$EMPC_MPI" --checkpoint "$W/c.ckpt" build --scenario paper-case1 --horizon 3 \
     --out "$W/x.empc" --quiet >/dev/null 2>"$W/err"
