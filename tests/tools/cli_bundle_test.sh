@@ -99,6 +99,29 @@ assert m["baseline"]["linearization_pitch"] == 0.0, m["baseline"]["linearization
 assert "pitch_iae" in m["comparison"]
 PY
 [ -s "$W/sim/trajectory.csv" ] && [ -s "$W/sim/trajectory_baseline.csv" ] || { echo "FAIL: trajectories missing"; fail=1; }
+# The scheduled controller in the real-time loop (empc rt --bundle) against a
+# lockstep plant process: the same trajectory as empc sim, switches included.
+run 0 "$EMPC" sim --scenario pitch-staircase --controller scheduled --bundle "$W/b1" --out "$W/sim20" --no-plot --duration 24
+run 0 "$EMPC" rt --scenario pitch-staircase --bundle "$W/b1" --duration 24 --lockstep --time-scale 2 \
+  --rx-timeout-ms 9 --no-rt --no-plot --out "$W/rt"
+run 0 "$EMPC" compare "$W/rt/trajectory.csv" "$W/sim20/trajectory.csv" --json
+py "$W/rt" "$W/sim20" "$W/out" <<'PY'
+import csv, json, sys
+m = json.load(open(sys.argv[1] + "/metrics.json")); c = json.load(open(sys.argv[3]))
+sw = m["scheduling"]["switches"]
+assert len(sw) >= 1 and m["scheduling"]["max_jump"] < 1e-6, m["scheduling"]
+rt = m["rt"]
+if rt["held_samples"] == 0:
+    assert c["max_state_difference"] == 0 and c["max_input_difference"] == 0, c
+else:  # a loaded machine may miss a receive window: identical up to it
+    a = list(csv.DictReader(open(sys.argv[1] + "/trajectory.csv")))
+    b = list(csv.DictReader(open(sys.argv[2] + "/trajectory.csv")))
+    cols = ["psi", "phi", "psidot", "phidot", "omega_m", "omega_t", "u_m", "u_t", "sigma_psi", "sigma_phi"]
+    for k in range(rt["first_held_sample"]):
+        assert all(a[k][x] == b[k][x] for x in cols), (k, a[k], b[k])
+    print("note: %d samples held" % rt["held_samples"])
+PY
+run 2 "$EMPC" rt --bundle "$W/b1" --table "$W/b1/x.empc" --out "$W/rt2"
 run 2 "$EMPC" sim --scenario pitch-staircase --controller scheduled --out "$W/sim2"
 run 1 "$EMPC" sim --scenario pitch-staircase --controller scheduled --bundle "$W/bad" --out "$W/sim2"
 exit $fail

@@ -71,9 +71,10 @@ json SummaryJson(const offline::TableBuildReport& r) {
 
 const char* kBuildHelp =
     "usage: empc build --scenario NAME_OR_FILE --out TABLE [--horizon N]\n"
-    "       empc build --jobs FILE --out DIR ...   (a bundle; see empc build --jobs X --help)\n"
     "                  [--max-regions R] [--max-seconds S] [--max-memory-mb M] [--threads T]\n"
-    "                  [--full-optimiser] [--no-seeds] [--format binary|xml|text] [--quiet] [--json]\n\n"
+    "                  [--full-optimiser] [--no-seeds] [--format binary|xml|text] [--quiet] [--json]\n"
+    "       empc build --jobs FILE --out DIR [--threads T] [--dry-run] [--quiet] [--json]\n"
+    "                  (a bundle of tables; details: empc build --jobs X --help)\n\n"
     "Builds the explicit table of a scenario's MPC over its parameter box\n"
     "(scenario field parameter_box, else the closed-loop theta envelope widened\n"
     "by 20 %), exploring outward from the closed-loop trajectory. Without budget\n"

@@ -32,6 +32,7 @@
 #include <memory>
 #include <stdexcept>
 
+#include "empc/bundle/scheduled_controller.h"
 #include "empc/cli_args.h"
 #include "empc/commands.h"
 #include "empc/offline/metrics.h"
@@ -48,7 +49,8 @@ namespace {
 using nlohmann::json;
 
 const char* kHelp =
-    "usage: empc rt [--scenario NAME_OR_FILE] [--controller online|explicit] [--table FILE]\n"
+    "usage: empc rt [--scenario NAME_OR_FILE] [--controller online|explicit|scheduled]\n"
+    "               [--table FILE | --bundle DIR [--constraint-set NAME] [--hysteresis H]]\n"
     "               [--duration S] [--horizon N] --out DIR [--plant-port P] [--lockstep]\n"
     "               [--time-scale F] [--rx-timeout-ms T] [--drop-every K] [--stop-after K]\n"
     "               [--give-up K] [--priority P] [--no-rt] [--no-plot] [--json]\n\n"
@@ -62,7 +64,11 @@ const char* kHelp =
     "(per-sample link status, jitter, round trip, controller time), DIR/plot.png\n"
     "and, for the spawned plant, its diagnostics in DIR/plant.log.\n"
     "  --scenario        references, duration, Ts and the spawned plant (default paper-case1)\n"
-    "  --controller      online (QP each sample) | explicit (default with --table)\n"
+    "  --controller      online (QP each sample) | explicit (default with --table) |\n"
+    "                    scheduled (default with --bundle: gain scheduling over the\n"
+    "                    bundle's tables on the measured pitch, bumpless transfer)\n"
+    "  --constraint-set NAME  the bundle's constraint set to use (default: the first)\n"
+    "  --hysteresis H    pitch hysteresis of the table switch [rad] (default 0.02)\n"
     "  --plant-port P    talk to a plant / I/O driver already listening on 127.0.0.1:P\n"
     "  --lockstep        spawned plant advances exactly Ts per READ (deterministic)\n"
     "  --time-scale F    run F times faster than real time (period Ts / F; default 1)\n"
@@ -160,19 +166,24 @@ json StatsJson(std::vector<double> v) {
 
 int RunRt(const Argv& argv) {
   Args a(argv,
-         {"scenario", "controller", "table", "duration", "horizon", "out", "plant-port",
-          "time-scale", "rx-timeout-ms", "drop-every", "stop-after", "give-up", "priority"},
+         {"scenario", "controller", "table", "bundle", "constraint-set", "hysteresis", "duration",
+          "horizon", "out", "plant-port", "time-scale", "rx-timeout-ms", "drop-every",
+          "stop-after", "give-up", "priority"},
          {"lockstep", "no-rt", "no-plot", "json"});
   if (a.Has("help")) return std::fputs(kHelp, stdout), 0;
   if (!a.positional().empty()) throw UsageError("unexpected argument '" + a.positional()[0] + "'");
   const std::string scenario_arg = a.String("scenario", "paper-case1");
   offline::Scenario s = offline::LoadScenario(scenario_arg);
   s.mpc.horizon = static_cast<int>(a.Integer("horizon", s.mpc.horizon, 1, 500));
-  const std::string controller = a.String("controller", a.Has("table") ? "explicit" : "online");
-  if (controller != "online" && controller != "explicit")
-    throw UsageError("--controller must be 'online' or 'explicit'");
+  if (a.Has("table") && a.Has("bundle")) throw UsageError("--table and --bundle exclude each other");
+  const std::string controller = a.String(
+      "controller", a.Has("table") ? "explicit" : a.Has("bundle") ? "scheduled" : "online");
+  if (controller != "online" && controller != "explicit" && controller != "scheduled")
+    throw UsageError("--controller must be 'online', 'explicit' or 'scheduled'");
   if (controller == "explicit" && !a.Has("table"))
     throw UsageError("--controller explicit needs --table FILE");
+  if (controller == "scheduled" && !a.Has("bundle"))
+    throw UsageError("--controller scheduled needs --bundle DIR");
   const double duration = a.Double("duration", s.duration);
   if (!(duration > 0) || duration > 1e5) throw UsageError("--duration must be in (0, 1e5] s");
   const std::string out_dir = a.String("out");
@@ -196,6 +207,8 @@ int RunRt(const Argv& argv) {
   std::unique_ptr<regions::Table> table;
   online::ExplicitController explicit_ctl;
   online::OnlineMpcController online_ctl;
+  std::unique_ptr<bundle::Bundle> bun;
+  bundle::ScheduledController scheduled_ctl;
   offline::SampledController ctl;
   Eigen::Vector2d held;
   std::string error;
@@ -210,6 +223,23 @@ int RunRt(const Argv& argv) {
       throw std::runtime_error("table sampling time differs from the scenario's");
     ctl = offline::Wrap(explicit_ctl);
     held = Eigen::Map<const Eigen::Vector2d>(table->controller.u_e.data());
+  } else if (controller == "scheduled") {
+    bun = std::make_unique<bundle::Bundle>(bundle::Bundle::Load(a.String("bundle")));
+    bundle::ScheduleOptions so;
+    so.constraint_set = a.String("constraint-set", "");
+    so.hysteresis = a.Double("hysteresis", so.hysteresis);
+    if (!(so.hysteresis >= 0)) throw UsageError("--hysteresis must be >= 0");
+    if (!scheduled_ctl.Setup(*bun, so, &error))
+      throw std::runtime_error("scheduled controller set-up failed: " + error);
+    for (int i : scheduled_ctl.tables())
+      if (std::abs(bun->table(i).controller.sampling_time - Ts) > 1e-12)
+        throw std::runtime_error(bun->entry(i).file + ": sampling time differs from the scenario's");
+    scheduled_ctl.Reset(s.mpc.sigma0, s.x0(0));
+    ctl = offline::Wrap(scheduled_ctl);
+    const regions::ControllerData& d = bun->table(scheduled_ctl.active()).controller;
+    held = Eigen::Map<const Eigen::Vector2d>(d.u_e.data())
+               .cwiseMax(Eigen::Map<const Eigen::Vector2d>(d.u_min.data()))
+               .cwiseMin(Eigen::Map<const Eigen::Vector2d>(d.u_max.data()));
   } else {
     const offline::CondensedMpc mpc = offline::BuildMpc(offline::TrmsParameters{}, s.mpc);
     if (!online_ctl.Setup(mpc.ToControllerData(), {}, &error))
@@ -406,6 +436,18 @@ int RunRt(const Argv& argv) {
                    {"controller_us", StatsJson(ctl_us)},
                    {"round_trip_us", StatsJson(rtt)},
                    {"cycle_us", StatsJson(cycle)}};
+  if (controller == "scheduled") {
+    // Table switches of the gain-scheduled controller and their input jumps.
+    json sw = json::array();
+    double max_jump = 0;
+    for (const bundle::SwitchEvent& ev : scheduled_ctl.switches()) {
+      sw.push_back({{"sample", ev.sample}, {"pitch", ev.pitch}, {"from", bun->entry(ev.from).name},
+                    {"to", bun->entry(ev.to).name}, {"jump", ev.jump}});
+      max_jump = std::max(max_jump, ev.jump);
+    }
+    metrics["scheduling"] = {{"bundle", bun->directory()}, {"switches", sw},
+                             {"max_jump", max_jump}};
+  }
   {
     std::ofstream m(out_dir + "/metrics.json");
     m << metrics.dump(2) << "\n";
