@@ -22,6 +22,7 @@
 #include <boost/mpi/request.hpp>
 #include <boost/mpi/status.hpp>
 
+#include "empc/regions/table_io.h"
 #include "protocol.h"
 #include "serialize.h"
 
@@ -425,17 +426,16 @@ class CheckpointWriter final : public offline::internal::MpqpCheckpointSink {
     std::sort(head.lowdim.begin(), head.lowdim.end());
     // Written next to the target, then renamed over it: a reader (or a
     // re-run after a crash) sees the old or the new file, never a torn one.
-    const std::string tmp = path_ + ".tmp";
+    std::ostringstream os(std::ios::binary);
     {
-      std::ofstream os(tmp, std::ios::binary | std::ios::trunc);
-      if (!os) throw std::runtime_error("checkpoint: cannot write '" + tmp + "'");
       boost::archive::binary_oarchive ar(os);
       ar << head << st.tasks << st.regions << st.region_bytes << st.summary;
-      os.flush();
-      if (!os) throw std::runtime_error("checkpoint: write to '" + tmp + "' failed");
     }
-    if (std::rename(tmp.c_str(), path_.c_str()) != 0)
-      throw std::runtime_error("checkpoint: cannot rename '" + tmp + "' to '" + path_ + "'");
+    try {
+      regions::WriteFileAtomically(path_, os.str());
+    } catch (const regions::TableFileError& e) {
+      throw std::runtime_error(std::string("checkpoint: ") + e.what());
+    }
     last_ = Clock::now();
     ++stats_->checkpoints_written;
     stats_->checkpoint_seconds += Seconds(t);

@@ -13,6 +13,7 @@
 #include <boost/serialization/nvp.hpp>
 #include <boost/serialization/split_free.hpp>
 #include <boost/serialization/version.hpp>
+#include <atomic>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -305,9 +306,10 @@ Table DeserializeTable(const std::string& bytes, const std::string& origin) {
   }
 }
 
-void SaveTable(const Table& t, const std::string& path, ArchiveKind kind) {
-  const std::string bytes = SerializeTable(t, kind);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+void WriteFileAtomically(const std::string& path, const std::string& bytes) {
+  static std::atomic<unsigned long> counter{0};  // unique per thread of this process
+  const std::string tmp =
+      path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
   std::FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) throw TableFileError(TableFileError::Kind::kIo, "cannot write " + tmp);
   bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
@@ -318,6 +320,10 @@ void SaveTable(const Table& t, const std::string& path, ArchiveKind kind) {
     std::remove(tmp.c_str());
     throw TableFileError(TableFileError::Kind::kIo, "failed writing " + path);
   }
+}
+
+void SaveTable(const Table& t, const std::string& path, ArchiveKind kind) {
+  WriteFileAtomically(path, SerializeTable(t, kind));
 }
 
 Table LoadTable(const std::string& path) {

@@ -68,12 +68,7 @@ int RunPlant(const Argv& argv) {
   rt::UdpSocket sock;
   sock.Bind(port);
   bool fifo = false, locked = false;
-  if (!a.Flag("no-rt")) {
-    const std::string why = rt::EnterRealTime(priority, &fifo, &locked);
-    if (!why.empty())
-      std::fprintf(stderr, "warning: real-time set-up not permitted (%s); running without it\n",
-                   why.c_str());
-  }
+  rt::EnterRealTimeOrWarn(a.Flag("no-rt"), priority, &fifo, &locked);
   std::printf("port %d\n", sock.port());
   std::fflush(stdout);
 

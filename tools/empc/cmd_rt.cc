@@ -275,12 +275,7 @@ int RunRt(const Argv& argv) {
 
   // ---- real-time set-up -----------------------------------------------------------
   bool fifo = false, locked = false;
-  if (!a.Flag("no-rt")) {
-    const std::string why = rt::EnterRealTime(priority, &fifo, &locked);
-    if (!why.empty())
-      std::fprintf(stderr, "warning: real-time set-up not permitted (%s); running without it\n",
-                   why.c_str());
-  }
+  rt::EnterRealTimeOrWarn(a.Flag("no-rt"), priority, &fifo, &locked);
 
   offline::SimResult result;
   result.scenario = s.name;

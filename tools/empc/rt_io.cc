@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -125,6 +126,15 @@ std::string EnterRealTime(int priority, bool* fifo, bool* locked) {
   *locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
   if (!*locked) why += std::string(why.empty() ? "" : "; ") + "mlockall: " + std::strerror(errno);
   return why;
+}
+
+void EnterRealTimeOrWarn(bool skip, int priority, bool* fifo, bool* locked) {
+  *fifo = *locked = false;
+  if (skip) return;
+  const std::string why = EnterRealTime(priority, fifo, locked);
+  if (!why.empty())
+    std::fprintf(stderr, "warning: real-time set-up not permitted (%s); running without it\n",
+                 why.c_str());
 }
 
 }  // namespace empc::cli::rt

@@ -41,5 +41,8 @@ class UdpSocket {
 /// Tries SCHED_FIFO at `priority` and mlockall; returns "" when both
 /// worked, else a one-line description of what was not permitted.
 std::string EnterRealTime(int priority, bool* fifo, bool* locked);
+/// EnterRealTime unless `skip` (--no-rt); prints one warning line on stderr
+/// when something was not permitted (the process then runs without it).
+void EnterRealTimeOrWarn(bool skip, int priority, bool* fifo, bool* locked);
 
 }  // namespace empc::cli::rt

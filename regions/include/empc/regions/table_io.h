@@ -45,7 +45,12 @@ Table DeserializeTable(const std::string& bytes, const std::string& origin = "ta
 /// Deserialises a bare payload (no header); for the fuzzer and tests.
 Table DeserializePayload(const std::string& payload, ArchiveKind kind, std::uint32_t version);
 
-/// Writes atomically: to PATH.tmp.<pid>, fsync, rename onto PATH.
+/// Writes bytes to PATH atomically: to a unique PATH.tmp.<pid>.<n>, fsync,
+/// rename onto PATH, so a reader (or a re-run after a crash) sees the old or
+/// the new file, never a torn one. Throws TableFileError (kIo).
+void WriteFileAtomically(const std::string& path, const std::string& bytes);
+
+/// SerializeTable + WriteFileAtomically.
 void SaveTable(const Table& t, const std::string& path, ArchiveKind kind = ArchiveKind::kBinary);
 Table LoadTable(const std::string& path);
 
