@@ -6,7 +6,9 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
+#include <iterator>
 #include <memory>
 #include <optional>
 #include <sstream>
@@ -381,7 +383,25 @@ class MpiExecutor final : public offline::internal::MpqpExecutor {
 // ---- checkpoints --------------------------------------------------------
 
 constexpr const char* kCheckpointMagic = "empc-mpqp-checkpoint";
-constexpr int kCheckpointVersion = 1;
+constexpr int kCheckpointVersion = 2;
+
+// On disk a checkpoint is a fixed frame around the Boost archive, so that a
+// damaged or foreign file is rejected before any of it is deserialised (a
+// garbage length field would otherwise ask for an absurd allocation):
+//   "EMPCCKPT" | u32 version | u64 payload bytes | u64 FNV-1a(payload) | payload
+constexpr char kFrameMagic[8] = {'E', 'M', 'P', 'C', 'C', 'K', 'P', 'T'};
+constexpr std::size_t kFrameBytes = 8 + 4 + 8 + 8;
+
+template <class T>
+void PutRaw(std::string& out, T v) {
+  out.append(reinterpret_cast<const char*>(&v), sizeof v);
+}
+template <class T>
+T GetRaw(const std::string& in, std::size_t at) {
+  T v;
+  std::memcpy(&v, in.data() + at, sizeof v);
+  return v;
+}
 
 // FNV-1a of the serialised problem and result-shaping options: a checkpoint
 // only resumes the problem it was written for.
@@ -431,8 +451,14 @@ class CheckpointWriter final : public offline::internal::MpqpCheckpointSink {
       boost::archive::binary_oarchive ar(os);
       ar << head << st.tasks << st.regions << st.region_bytes << st.summary;
     }
+    const std::string payload = os.str();
+    std::string file(kFrameMagic, sizeof kFrameMagic);
+    PutRaw<std::uint32_t>(file, kCheckpointVersion);
+    PutRaw<std::uint64_t>(file, payload.size());
+    PutRaw<std::uint64_t>(file, regions::Fnv1a64(payload.data(), payload.size()));
+    file += payload;
     try {
-      regions::WriteFileAtomically(path_, os.str());
+      regions::WriteFileAtomically(path_, file);
     } catch (const regions::TableFileError& e) {
       throw std::runtime_error(std::string("checkpoint: ") + e.what());
     }
@@ -452,8 +478,20 @@ class CheckpointWriter final : public offline::internal::MpqpCheckpointSink {
 // Loads `path` into *st; false when it does not exist.
 bool LoadCheckpoint(const std::string& path, std::uint64_t fingerprint, const MpqpProblem& problem,
                     MpqpState* st) {
-  std::ifstream is(path, std::ios::binary);
-  if (!is) return false;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw std::runtime_error("checkpoint '" + path + "': cannot read");
+  if (file.size() < kFrameBytes || std::memcmp(file.data(), kFrameMagic, sizeof kFrameMagic) != 0)
+    throw std::runtime_error("checkpoint '" + path + "': not an empc mp-QP checkpoint");
+  if (GetRaw<std::uint32_t>(file, 8) != static_cast<std::uint32_t>(kCheckpointVersion))
+    throw std::runtime_error("checkpoint '" + path + "': format version " +
+                             std::to_string(GetRaw<std::uint32_t>(file, 8)) + ", expected " +
+                             std::to_string(kCheckpointVersion));
+  if (GetRaw<std::uint64_t>(file, 12) != file.size() - kFrameBytes ||
+      GetRaw<std::uint64_t>(file, 20) != regions::Fnv1a64(file.data() + kFrameBytes, file.size() - kFrameBytes))
+    throw std::runtime_error("checkpoint '" + path + "': corrupt or truncated (size or checksum)");
+  std::istringstream is(file.substr(kFrameBytes), std::ios::binary);
   CheckpointFile head;
   try {
     boost::archive::binary_iarchive ar(is);
