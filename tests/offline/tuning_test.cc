@@ -27,12 +27,14 @@ TEST(Tuning, BrysonRuleScaledToTheGivenR) {
 TEST(Tuning, ObjectiveTermsOfAShortRun) {
   Scenario s = LoadScenario("paper-case2");
   s.mpc.horizon = 5;
-  const TuneTerms t = EvaluateTuning(s, 6.0);
+  constexpr double kSimulatedSeconds = 6.0;  // model time of the closed loop, not wall time
+  const TuneTerms t = EvaluateTuning(s, kSimulatedSeconds);
   EXPECT_TRUE(t.feasible);
   EXPECT_GT(t.iae, 0);
   EXPECT_GE(t.overshoot, 0);
   EXPECT_GE(t.saturated_seconds, 0);
-  EXPECT_LE(t.saturated_seconds, 6.0);
+  // Simulated time spent at an input bound is a part of the simulated run.
+  EXPECT_LE(t.saturated_seconds, kSimulatedSeconds);
   EXPECT_TRUE(std::isfinite(t.min_clearance));  // case 2 has an obstacle
   const double J = t.iae + 5 * t.overshoot + 0.1 * t.saturated_seconds +
                    10 * std::max(0.0, 0.02 - t.min_clearance);
