@@ -3,6 +3,7 @@
 // warm-started along the batch (as in closed loop), and report timings.
 #include <chrono>
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 
 #include "empc/cli_args.h"
@@ -16,19 +17,22 @@ namespace empc::cli {
 namespace {
 
 const char* kHelp =
-    "usage: empc qp-bench BATCH.txt [--repeat R] [--cold] [--soft-output-rows K] [--json]\n\n"
+    "usage: empc qp-bench BATCH.txt [--repeat R] [--cold] [--soft-output-rows K] [--json]\n"
+    "                              [--per-sample FILE.csv]\n\n"
     "Solves every QP of the batch (SPEC §6 text format) with the online\n"
     "active-set solver, warm-started from the previous sample unless --cold.\n"
     "Each QP is timed R times (default 5) and its fastest time kept, which\n"
     "filters out scheduler noise; reports median, p99 and max over samples.\n"
     "  --soft-output-rows K  treat rows K.. as soft (exact-penalty slack when\n"
     "                        infeasible); default: rows beyond the first n\n"
-    "                        when the first n rows are the identity (MPC input bounds)\n";
+    "                        when the first n rows are the identity (MPC input bounds)\n"
+    "  --per-sample FILE.csv one line per QP: sample, time_us, iterations,\n"
+    "                        status, working-set size (to find the slow samples)\n";
 
 }  // namespace
 
 int RunQpBench(const Argv& argv) {
-  Args a(argv, {"repeat", "soft-output-rows"}, {"json", "cold"});
+  Args a(argv, {"repeat", "soft-output-rows", "per-sample"}, {"json", "cold"});
   if (a.Has("help")) return std::fputs(kHelp, stdout), 0;
   if (a.positional().size() != 1) throw UsageError("expected exactly one BATCH file");
   const offline::QpBatch batch = offline::ReadQpBatchFile(a.positional()[0]);
@@ -48,6 +52,12 @@ int RunQpBench(const Argv& argv) {
   std::vector<double> times, iters;
   nlohmann::json solutions = nlohmann::json::array(), status = nlohmann::json::array();
   int failures = 0;
+  std::ofstream per_sample;
+  if (a.Has("per-sample")) {
+    per_sample.open(a.String("per-sample"));
+    if (!per_sample) throw std::runtime_error("cannot write " + a.String("per-sample"));
+    per_sample << "sample,time_us,iterations,status,working_set\n";
+  }
   // Working set carried along the batch, restored before each repetition so
   // that every repetition solves from the same warm start.
   std::vector<int> ws_rows(m);
@@ -73,7 +83,12 @@ int RunQpBench(const Argv& argv) {
     if (st != online::QpStatus::kOptimal && st != online::QpStatus::kOptimalSoft) ++failures;
     solutions.push_back(VectorToJson(qp.solution()));
     status.push_back(online::ToString(st));
+    if (per_sample.is_open())
+      per_sample << k << ',' << best << ',' << qp.iterations() << ',' << online::ToString(st) << ','
+                 << ws_count << '\n';
   }
+  if (per_sample.is_open() && !(per_sample.flush()))
+    throw std::runtime_error("write failed: " + a.String("per-sample"));
   const offline::TimingStats t = offline::ComputeStats(times), it = offline::ComputeStats(iters);
   if (a.Flag("json")) {
     nlohmann::json j = {{"samples", batch.size()}, {"failures", failures},
