@@ -1,7 +1,10 @@
 # empc::online — the code that runs inside the 20 ms loop. Links only Eigen
 # and empc::regions: never CGAL, NLopt or Boost (STYLE.md layering).
 add_library(empc_online src/active_set_qp.cc src/parametric_qp_solver.cc src/mpc_controller.cc
-                        src/explicit_controller.cc)
+                        src/explicit_controller.cc src/point_location.cc)
+# Row sums rounded as in the scalar Locate (no fused multiply-add), see
+# point_location.h: the packed lookup gives the same region bit for bit.
+set_source_files_properties(src/point_location.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 add_library(empc::online ALIAS empc_online)
 set_target_properties(empc_online PROPERTIES EXPORT_NAME online OUTPUT_NAME empc_online)
 target_include_directories(empc_online PUBLIC

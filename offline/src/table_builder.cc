@@ -294,27 +294,62 @@ class TreeBuilder {
   int depth_ = 0;
 };
 
-// Sorts each leaf's candidates by descending hit count over the weight
-// points (stable: ties keep region order), so the common case exits early.
-void OrderLeafCandidates(const TableBuildOptions& o, regions::Table& t) {
+// Orders the table for early exit in online::Locate, using the weight points
+// (the closed-loop thetas and random_weight_points seeded uniform points):
+//  1. each leaf's candidates by descending hit count (stable: ties keep
+//     region order), so the likeliest region is checked first;
+//  2. each region's halfspaces by descending rejection count: over the
+//     candidates a weight point visits before its hit (all of them on a
+//     miss), how often a halfspace is violated, so that a wrong candidate is
+//     rejected at its first test. Membership (all halfspaces hold) does not
+//     depend on this order; only the work does.
+void OrderForEarlyExit(const TableBuildOptions& o, regions::Table& t) {
   const int p = t.parameter_dim;
-  std::vector<double> hits(t.num_regions(), 0.0);
-  auto count = [&](const double* theta, double w) {
-    const online::LocateResult loc = online::Locate(t, theta);
-    if (loc.region >= 0) hits[loc.region] += w;
-  };
+  std::vector<Eigen::VectorXd> points;
   for (const Eigen::VectorXd& th : o.weight_points)
-    if (th.size() == p) count(th.data(), 1.0);
+    if (th.size() == p) points.push_back(th);
   std::mt19937_64 rng(12345);
   Eigen::VectorXd th(p);
   for (int k = 0; k < o.random_weight_points; ++k) {
     for (int i = 0; i < p; ++i)
       th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
-    count(th.data(), 1.0);
+    points.push_back(th);
+  }
+  std::vector<double> hits(t.num_regions(), 0.0);
+  for (const Eigen::VectorXd& x : points) {
+    const online::LocateResult loc = online::Locate(t, x.data());
+    if (loc.region >= 0) hits[loc.region] += 1.0;
   }
   for (int l = 0; l < t.num_leaves(); ++l)
     std::stable_sort(t.leaf_region.begin() + t.leaf_begin[l], t.leaf_region.begin() + t.leaf_begin[l + 1],
                      [&](int a, int b) { return hits[a] > hits[b]; });
+
+  std::vector<double> rejections(t.region_halfspace.size(), 0.0);
+  for (const Eigen::VectorXd& x : points) {
+    const online::LocateResult loc = online::Locate(t, x.data());
+    if (loc.leaf < 0) continue;  // outside the domain
+    for (std::int32_t c = t.leaf_begin[loc.leaf]; c < t.leaf_begin[loc.leaf + 1]; ++c) {
+      const std::int32_t r = t.leaf_region[c];
+      if (r == loc.region) break;
+      for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
+        const std::int32_t sh = t.region_halfspace[j];
+        const std::int32_t h = sh >= 0 ? sh : ~sh;
+        double v = 0;
+        for (int i = 0; i < p; ++i) v += t.halfspace_normal[static_cast<std::size_t>(h) * p + i] * x(i);
+        const double slack = sh >= 0 ? v - t.halfspace_offset[h] : t.halfspace_offset[h] - v;
+        if (slack > t.membership_tolerance) rejections[j] += 1.0;
+      }
+    }
+  }
+  std::vector<std::pair<double, std::int32_t>> entries;
+  for (std::int32_t r = 0; r < t.num_regions(); ++r) {
+    const std::int32_t b = t.region_begin[r], e = t.region_begin[r + 1];
+    entries.clear();
+    for (std::int32_t j = b; j < e; ++j) entries.emplace_back(rejections[j], t.region_halfspace[j]);
+    std::stable_sort(entries.begin(), entries.end(),
+                     [](const auto& x, const auto& y) { return x.first > y.first; });
+    for (std::int32_t j = b; j < e; ++j) t.region_halfspace[j] = entries[j - b].second;
+  }
 }
 
 }  // namespace
@@ -455,7 +490,7 @@ TableBuildSummary FillTable(const std::vector<RegionInput>& regions,
   s.lp_solves += tree.lp_solves();
   s.tree_seconds = since(t_tree);
   const auto t_order = std::chrono::steady_clock::now();
-  OrderLeafCandidates(o, t);
+  OrderForEarlyExit(o, t);
   s.order_seconds = since(t_order);
 
   s.regions = t.num_regions();

@@ -6,81 +6,6 @@
 #include <limits>
 
 namespace empc::online {
-namespace {
-
-// s_j (a_h' theta - b_h) for the signed halfspace index s (> 0: violated).
-inline double Violation(const regions::Table& t, std::int32_t s, const double* theta) noexcept {
-  const int p = t.parameter_dim;
-  const std::int32_t h = s >= 0 ? s : ~s;
-  const double* a = &t.halfspace_normal[static_cast<std::size_t>(h) * p];
-  double v = 0;
-  for (int i = 0; i < p; ++i) v += a[i] * theta[i];
-  return s >= 0 ? v - t.halfspace_offset[h] : t.halfspace_offset[h] - v;
-}
-
-inline bool InDomain(const regions::Table& t, const double* theta) noexcept {
-  for (int i = 0; i < t.parameter_dim; ++i)
-    if (!(theta[i] >= t.domain_lb[i] - t.membership_tolerance &&
-          theta[i] <= t.domain_ub[i] + t.membership_tolerance))
-      return false;
-  return true;
-}
-
-}  // namespace
-
-LocateResult Locate(const regions::Table& t, const double* theta) noexcept {
-  LocateResult res;
-  const int p = t.parameter_dim;
-  if (!InDomain(t, theta)) return res;  // outside the domain nothing is stored
-  std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
-  while (code >= 0) {
-    const double* a = &t.tree_normal[static_cast<std::size_t>(code) * p];
-    double v = 0;
-    for (int i = 0; i < p; ++i) v += a[i] * theta[i];
-    ++res.nodes_visited;
-    code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
-  }
-  res.leaf = ~code;
-  double best_violation = std::numeric_limits<double>::infinity();
-  for (std::int32_t c = t.leaf_begin[res.leaf]; c < t.leaf_begin[res.leaf + 1]; ++c) {
-    const std::int32_t r = t.leaf_region[c];
-    double worst = -std::numeric_limits<double>::infinity();
-    for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
-      const double slack = Violation(t, t.region_halfspace[j], theta);
-      ++res.halfspace_tests;
-      if (slack > worst) worst = slack;
-      if (slack > t.membership_tolerance && worst > best_violation) break;  // cannot win
-    }
-    if (worst <= t.membership_tolerance) {
-      res.region = r;
-      res.law = t.region_law[r];
-      return res;
-    }
-    if (worst < best_violation) {
-      best_violation = worst;
-      res.nearest = r;
-    }
-  }
-  return res;
-}
-
-bool InRegion(const regions::Table& t, std::int32_t r, const double* theta) noexcept {
-  for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j)
-    if (Violation(t, t.region_halfspace[j], theta) > t.membership_tolerance) return false;
-  return InDomain(t, theta);  // the stored domain bounds every region
-}
-
-void EvaluateLaw(const regions::Table& t, std::int32_t law, const double* theta,
-                 double* out) noexcept {
-  const int p = t.parameter_dim, d = t.law_dim;
-  const double* G = &t.law_gain[static_cast<std::size_t>(law) * d * p];
-  const double* g = &t.law_offset[static_cast<std::size_t>(law) * d];
-  for (int i = 0; i < d; ++i) {
-    double v = g[i];
-    for (int j = 0; j < p; ++j) v += G[i * p + j] * theta[j];
-    out[i] = v;
-  }
-}
 
 bool ExplicitController::Setup(const regions::Table& t, const QpOptions& options,
                                std::string* error) {
@@ -116,6 +41,7 @@ bool ExplicitController::Setup(const regions::Table& t, const QpOptions& options
   for (std::int32_t r = 0; r < t.num_regions(); ++r)
     for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j)
       users_[fill[slot(t.region_halfspace[j])]++] = r;
+  locator_.Setup(t);
   table_ = &t;
   Reset(Eigen::Map<const Eigen::Vector2d>(d.sigma0.data()));
   return true;
@@ -123,23 +49,12 @@ bool ExplicitController::Setup(const regions::Table& t, const QpOptions& options
 
 std::int32_t ExplicitController::Walk(std::int32_t r, const double* theta, int* tests) const noexcept {
   const regions::Table& t = *table_;
-  if (!InDomain(t, theta)) return -1;
   for (int step = 0; step <= kMaxWalkSteps; ++step) {
     // Most violated facet of r (none: theta is in r).
     std::int32_t worst_s = 0;
-    double worst = t.membership_tolerance;
-    bool violated = false;
-    for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
-      const std::int32_t s = t.region_halfspace[j];
-      const double slack = Violation(t, s, theta);
-      ++*tests;
-      if (slack > worst) {
-        worst = slack;
-        worst_s = s;
-        violated = true;
-      }
-    }
-    if (!violated) return r;
+    const double worst = locator_.MaxViolation(r, theta, &worst_s);
+    *tests += t.region_begin[r + 1] - t.region_begin[r];
+    if (!(worst > t.membership_tolerance)) return locator_.Contains(r, theta) ? r : -1;
     if (step == kMaxWalkSteps) break;
     // Neighbours across that facet use the opposite sign of the same plane.
     const std::int32_t opposite = ~worst_s;
@@ -147,12 +62,11 @@ std::int32_t ExplicitController::Walk(std::int32_t r, const double* theta, int* 
                                            : 2 * static_cast<std::size_t>(~opposite) + 1;
     const std::int32_t b = users_begin_[slot], e = users_begin_[slot + 1];
     if (b == e) return -1;  // domain boundary or an unexplored neighbour
-    std::int32_t next = users_[b];
     for (std::int32_t k = b; k < e; ++k) {
-      if (InRegion(t, users_[k], theta)) return users_[k];
+      if (locator_.Contains(users_[k], theta)) return users_[k];
       *tests += t.region_begin[users_[k] + 1] - t.region_begin[users_[k]];
     }
-    r = next;
+    r = users_[b];
   }
   return -1;
 }
@@ -185,7 +99,10 @@ ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorX
     last_.law = table_->region_law[found];
     last_.halfspace_tests = tests;
   } else {
-    last_ = Locate(*table_, theta_.data());
+    last_ = locator_.Locate(theta_.data());
+    // A miss goes to the QP: warm-start it from the nearest leaf candidate.
+    if (last_.region < 0)
+      last_.nearest = NearestCandidate(*table_, last_.leaf, theta_.data(), &last_.halfspace_tests);
   }
   if (last_.region >= 0) {
     EvaluateLaw(*table_, last_.law, theta_.data(), law_out_.data());

@@ -4,12 +4,14 @@
 // against the online controller, and closed loops explicit vs online.
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
 #include "empc/offline/explicit_builder.h"
 #include "empc/offline/simulation.h"
 #include "empc/online/explicit_controller.h"
 #include "empc/online/parametric_qp_solver.h"
+#include "empc/online/point_location.h"
 
 namespace empc {
 namespace {
@@ -43,7 +45,71 @@ struct HardQp {
   const Eigen::VectorXd& solution() const { return solver.qp().solution(); }
 };
 
+// Reference largest violation of region r at theta and its first argmax.
+double ReferenceMaxViolation(const regions::Table& t, int r, const Eigen::VectorXd& th,
+                             std::int32_t* arg) {
+  double best = -std::numeric_limits<double>::infinity();
+  for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
+    const std::int32_t s = t.region_halfspace[j], h = s >= 0 ? s : ~s;
+    double v = 0;
+    for (int i = 0; i < t.parameter_dim; ++i) v += t.halfspace_normal[h * t.parameter_dim + i] * th(i);
+    const double slack = s >= 0 ? v - t.halfspace_offset[h] : t.halfspace_offset[h] - v;
+    if (slack > best) best = slack, *arg = s;
+  }
+  return best;
+}
+
+// The packed locator (what the controller uses) against the reference
+// lookup on the table as stored: the same region and leaf on random points
+// and on points put at the membership tolerance of a facet (where a
+// differently rounded row sum would flip the answer), the same largest
+// violation and argmax.
+void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned seed) {
+  online::RegionLocator loc;
+  loc.Setup(t);
+  std::mt19937_64 rng(seed);
+  Eigen::VectorXd th(t.parameter_dim);
+  long boundary = 0, boundary_inside = 0;
+  for (int k = 0; k < points; ++k) {
+    for (int i = 0; i < t.parameter_dim; ++i)
+      th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
+    online::LocateResult a = online::Locate(t, th.data());
+    online::LocateResult b = loc.Locate(th.data());
+    ASSERT_EQ(a.region, b.region);
+    ASSERT_EQ(a.leaf, b.leaf);
+    if (a.region < 0) continue;
+    // Move theta onto a facet of its region at distance ~tol outside it.
+    const std::int32_t r = a.region;
+    const std::int32_t j = t.region_begin[r] + static_cast<std::int32_t>(
+        rng() % static_cast<std::uint64_t>(t.region_begin[r + 1] - t.region_begin[r]));
+    const std::int32_t s = t.region_halfspace[j], h = s >= 0 ? s : ~s;
+    const Eigen::Map<const Eigen::VectorXd> n(&t.halfspace_normal[h * t.parameter_dim], t.parameter_dim);
+    const double sign = s >= 0 ? 1.0 : -1.0;
+    const double slack = sign * (n.dot(th) - t.halfspace_offset[h]);
+    const double jitter = std::uniform_real_distribution<double>(-4e-16, 4e-16)(rng);
+    th += sign * (t.membership_tolerance * (1 + jitter) - slack) * n;
+    a = online::Locate(t, th.data());
+    b = loc.Locate(th.data());
+    ASSERT_EQ(a.region, b.region) << "facet point " << k;
+    ASSERT_EQ(a.leaf, b.leaf);
+    ++boundary;
+    boundary_inside += a.region == r;
+    std::int32_t ra = 0, rb = 0;
+    const double va = ReferenceMaxViolation(t, r, th, &ra), vb = loc.MaxViolation(r, th.data(), &rb);
+    ASSERT_EQ(va, vb);
+    ASSERT_EQ(ra, rb);
+    ASSERT_EQ(online::InRegion(t, r, th.data()), loc.Contains(r, th.data()));
+  }
+  std::printf("packed locator: %d random points, %ld facet points (%ld still inside their region): "
+              "identical to the reference\n", points, boundary, boundary_inside);
+  EXPECT_GT(boundary, points / 10);
+  // Both sides of the tolerance were exercised.
+  EXPECT_GT(boundary_inside, 0);
+  EXPECT_LT(boundary_inside, boundary);
+}
+
 void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect_complete) {
+  ExpectPackedLocatorMatches(t, points / 4, seed + 100);
   HardQp hard(t);
   std::mt19937_64 rng(seed);
   Eigen::VectorXd th(t.parameter_dim), law(t.law_dim);

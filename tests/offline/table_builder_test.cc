@@ -56,7 +56,9 @@ void ExpectLocatesCells(int p, int cells, const std::set<int>& missing, unsigned
     EXPECT_NEAR(out[0], expected(0), 1e-12);
     EXPECT_NEAR(out[1], expected(1), 1e-12);
   }
-  if (!missing.empty()) EXPECT_GT(misses, 0);
+  if (!missing.empty()) {
+    EXPECT_GT(misses, 0);
+  }
   // A point outside the domain is never located.
   std::vector<double> outside(p, 1.5);
   EXPECT_EQ(online::Locate(t, outside.data()).region, -1);

@@ -387,12 +387,14 @@ namespace {
 const char* kBenchHelp =
     "usage: empc bench --table TABLE [--points FILE] [--random K] [--seed S] [--repeat R]\n"
     "                  [--plot FILE.png|svg] [--json]\n\n"
-    "Times explicit lookup (tree + membership + law) against the online QP on\n"
-    "the same parameter points: the closed-loop trajectory of the table's\n"
-    "scenario (online control) and K random points of the table's domain\n"
-    "(default 2000), or the points of FILE. Each point is timed R times\n"
-    "(default 5) and the fastest kept. Reports median, p99, max and the work\n"
-    "counts (tree nodes, halfspace tests, QP iterations).\n"
+    "Times explicit lookup (tree + membership + law, on the packed regions the\n"
+    "controller uses) against the online QP on the same parameter points: the\n"
+    "closed-loop trajectory of the table's scenario (online control) and K\n"
+    "random points of the table's domain (default 2000), or the points of\n"
+    "FILE. Each point is timed R times (default 5) and the fastest kept.\n"
+    "Reports median, p99, max, the work counts (tree nodes, halfspace tests,\n"
+    "QP iterations), the lookup on the table as stored (reference) and the\n"
+    "points where the two lookups disagree (must be 0).\n"
     "  --plot FILE   histogram and CDF of both times per point (gnuplot; .png or .svg)\n";
 
 }  // namespace
@@ -410,6 +412,10 @@ int RunBench(const Argv& argv) {
   const regions::Table t = regions::LoadTable(path);
   const double load_us = Us(t0, Clock::now());
   if (!t.is_mpc) throw std::runtime_error(path + ": bench needs an MPC table");
+  const auto t_pack = Clock::now();
+  online::RegionLocator locator;
+  locator.Setup(t);
+  const double pack_us = Us(t_pack, Clock::now());
   const int repeat = static_cast<int>(a.Integer("repeat", 5, 1, 1000));
   std::vector<Eigen::VectorXd> pts;
   long trajectory_points = 0;
@@ -439,8 +445,8 @@ int RunBench(const Argv& argv) {
   }
   online::ParametricQpSolver online_qp;
   SetupTableQp(t, true, online_qp);
-  std::vector<double> te, tq, nodes, tests, iters;
-  long hits = 0, agree = 0, compared = 0;
+  std::vector<double> te, tq, tr, nodes, tests, iters;
+  long hits = 0, agree = 0, compared = 0, disagreements = 0;
   double worst_diff = 0;
   Eigen::VectorXd law(t.law_dim);
   for (const Eigen::VectorXd& th : pts) {
@@ -448,11 +454,22 @@ int RunBench(const Argv& argv) {
     online::LocateResult loc;
     for (int r = 0; r < repeat; ++r) {
       const auto a0 = Clock::now();
-      loc = online::Locate(t, th.data());
+      loc = locator.Locate(th.data());
       if (loc.region >= 0) online::EvaluateLaw(t, loc.law, th.data(), law.data());
       const auto a1 = Clock::now();
       best_e = std::min(best_e, Us(a0, a1));
     }
+    double best_r = 1e300;
+    online::LocateResult ref;
+    for (int r = 0; r < repeat; ++r) {
+      const auto a0 = Clock::now();
+      ref = online::Locate(t, th.data());
+      if (ref.region >= 0) online::EvaluateLaw(t, ref.law, th.data(), law.data());
+      const auto a1 = Clock::now();
+      best_r = std::min(best_r, Us(a0, a1));
+    }
+    tr.push_back(best_r);
+    disagreements += ref.region != loc.region || ref.leaf != loc.leaf;
     // Online QP, warm-started along the point sequence as in closed loop.
     std::vector<int> rows(online_qp.qp().working_set_size());
     std::vector<signed char> sides(rows.size());
@@ -483,7 +500,8 @@ int RunBench(const Argv& argv) {
       }
     }
   }
-  const auto se = offline::ComputeStats(te), sq = offline::ComputeStats(tq);
+  const auto se = offline::ComputeStats(te), sq = offline::ComputeStats(tq),
+             sr = offline::ComputeStats(tr);
   const auto sn = offline::ComputeStats(nodes), st = offline::ComputeStats(tests),
              si = offline::ComputeStats(iters);
   const double hit_rate = pts.empty() ? 0 : double(hits) / pts.size();
@@ -492,6 +510,8 @@ int RunBench(const Argv& argv) {
             {"hit_rate", hit_rate},
             {"explicit_us", {{"median", se.median}, {"p99", se.p99}, {"max", se.max}}},
             {"online_us", {{"median", sq.median}, {"p99", sq.p99}, {"max", sq.max}}},
+            {"reference_locate_us", {{"median", sr.median}, {"p99", sr.p99}, {"max", sr.max}}},
+            {"locator_disagreements", disagreements},
             {"speedup", {{"median", se.median > 0 ? sq.median / se.median : 0.0},
                          {"max", se.max > 0 ? sq.max / se.max : 0.0}}},
             {"tree_nodes", {{"median", sn.median}, {"max", sn.max}}},
@@ -501,6 +521,8 @@ int RunBench(const Argv& argv) {
             {"hits_agreeing_1e-7", agree},
             {"max_abs_du0_difference", worst_diff},
             {"load_us", load_us},
+            {"pack_us", pack_us},
+            {"locator_bytes", locator.bytes()},
             {"table_bytes", t.PayloadBytes()},
             {"regions", t.num_regions()}};
   if (!plot_file.empty()) {
@@ -521,9 +543,13 @@ int RunBench(const Argv& argv) {
                 sq.median, sq.p99, sq.max, si.median, si.max);
     std::printf("  speed-up: %.1fx median, %.1fx worst; explicit vs QP on hits: max |du0 diff| %.2e\n",
                 se.median > 0 ? sq.median / se.median : 0, se.max > 0 ? sq.max / se.max : 0, worst_diff);
-    std::printf("  table: %d regions, %zu bytes, loaded in %.0f us\n", t.num_regions(), t.PayloadBytes(), load_us);
+    std::printf("  lookup on the table as stored: median %.3f us, p99 %.3f us, max %.3f us; "
+                "disagreements with the packed lookup: %ld\n",
+                sr.median, sr.p99, sr.max, disagreements);
+    std::printf("  table: %d regions, %zu bytes, loaded in %.0f us; packed copy %zu bytes in %.0f us\n",
+                t.num_regions(), t.PayloadBytes(), load_us, locator.bytes(), pack_us);
   }
-  return 0;
+  return disagreements == 0 ? 0 : 1;
 }
 
 }  // namespace empc::cli

@@ -10,37 +10,18 @@
 ///   miss: du_0 = first move of the online QP at theta
 ///   u = clamp(u_e + du_0, u_min, u_max),  sigma <- sigma + Ts (r - y)
 ///
-/// The table is borrowed (must outlive the controller). Locate, EvaluateLaw
-/// and Step are noexcept and allocation-free.
+/// The table is borrowed (must outlive the controller). Point location
+/// (point_location.h) and Step are noexcept and allocation-free after Setup.
 
 #include <Eigen/Core>
 #include <cstdint>
 #include <string>
 
 #include "empc/online/mpc_controller.h"
+#include "empc/online/point_location.h"
 #include "empc/regions/table.h"
 
 namespace empc::online {
-
-/// Work counted by one point location (stable on a noisy machine).
-struct LocateResult {
-  std::int32_t region = -1;   ///< region containing theta, -1: none
-  std::int32_t law = -1;      ///< its law
-  std::int32_t leaf = -1;     ///< leaf reached
-  std::int32_t nearest = -1;  ///< leaf candidate with the smallest violation (on a miss)
-  int nodes_visited = 0;
-  int halfspace_tests = 0;
-};
-
-/// Descends the tree and checks the leaf's candidates exactly.
-LocateResult Locate(const regions::Table& table, const double* theta) noexcept;
-
-/// True when theta satisfies every halfspace of region r (and the domain).
-bool InRegion(const regions::Table& table, std::int32_t r, const double* theta) noexcept;
-
-/// out (law_dim) = G_law theta + g_law.
-void EvaluateLaw(const regions::Table& table, std::int32_t law, const double* theta,
-                 double* out) noexcept;
 
 class ExplicitController {
  public:
@@ -82,6 +63,7 @@ class ExplicitController {
   Eigen::Vector2d u_e_, y_e_, u_min_, u_max_, sigma_, last_u_;
   double Ts_ = 0;
   LocateResult last_;
+  RegionLocator locator_;  // packed copy of the regions (the hot path)
   std::vector<int> ws_rows_;
   std::vector<signed char> ws_sides_;
   // Regions using each signed halfspace (CSR over 2 H slots: 2h for "+h",

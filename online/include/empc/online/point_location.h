@@ -1,0 +1,94 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// Point location in an explicit-MPC table: the reference functions on the
+/// table as stored (Locate, NearestCandidate, InRegion, EvaluateLaw), and
+/// RegionLocator, the packed copy the explicit controller uses every sample.
+///
+/// online::Locate reads the table as stored: a region is a list of signed
+/// indices into one shared halfspace matrix, so each test is an indirection
+/// and a scattered load. RegionLocator copies, once at load, every region's
+/// rows (s a_h, s b_h) contiguously, four rows per block, transposed within
+/// the block (coefficient i of the four rows side by side), so that the
+/// membership test of a region is a short run of 4-wide multiply-adds:
+///
+///   block b: v = sum_i A_b[:, i] theta_i - c_b   (4 rows at once),
+///   region r holds theta  <=>  every v <= membership_tolerance.
+///
+/// Same answer as online::Locate, bit for bit: the same tree, the same leaf
+/// order, the same row order, and the same arithmetic per row (the sum over
+/// i in index order, products and sums rounded separately: the kernel is
+/// compiled with -ffp-contract=off). A region's row count is padded to a
+/// multiple of four with rows 0' theta <= inf that always hold. halfspace_tests
+/// counts rows of the blocks tested (padding included).
+///
+/// Setup allocates; everything else is noexcept and allocation-free.
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "empc/regions/table.h"
+
+namespace empc::online {
+
+/// Work counted by one point location (stable on a noisy machine).
+struct LocateResult {
+  std::int32_t region = -1;   ///< region containing theta, -1: none
+  std::int32_t law = -1;      ///< its law
+  std::int32_t leaf = -1;     ///< leaf reached
+  std::int32_t nearest = -1;  ///< on a miss: NearestCandidate (set by ExplicitController)
+  int nodes_visited = 0;
+  int halfspace_tests = 0;
+};
+
+/// Descends the tree and checks the leaf's candidates exactly, in leaf order:
+/// the first candidate whose halfspaces all hold (within the table's
+/// membership tolerance) is the region; none (or theta outside the domain)
+/// is a miss. Does not fill `nearest`.
+LocateResult Locate(const regions::Table& table, const double* theta) noexcept;
+
+/// On a miss: the candidate of `leaf` with the smallest largest violation at
+/// theta (-1 for an invalid or empty leaf), the fallback QP's warm start.
+/// Adds the halfspaces it tested to *tests when tests is not null.
+std::int32_t NearestCandidate(const regions::Table& table, std::int32_t leaf,
+                              const double* theta, int* tests) noexcept;
+
+/// True when theta satisfies every halfspace of region r (and the domain).
+bool InRegion(const regions::Table& table, std::int32_t r, const double* theta) noexcept;
+
+/// out (law_dim) = G_law theta + g_law.
+void EvaluateLaw(const regions::Table& table, std::int32_t law, const double* theta,
+                 double* out) noexcept;
+
+
+class RegionLocator {
+ public:
+  /// Packs the regions of t, which must be valid (Table::Validate() == "")
+  /// and outlive the locator.
+  void Setup(const regions::Table& t);
+  bool ready() const { return table_ != nullptr; }
+
+  /// As online::Locate(table, theta) (nearest is not filled).
+  LocateResult Locate(const double* theta) const noexcept;
+
+  /// All rows of region r hold at theta, and theta is in the domain.
+  bool Contains(std::int32_t r, const double* theta) const noexcept;
+
+  /// max over the rows of r of s (a_h' theta - b_h); *argmax = the signed
+  /// halfspace index of the first row attaining it (stored order).
+  double MaxViolation(std::int32_t r, const double* theta, std::int32_t* argmax) const noexcept;
+
+  /// Bytes of the packed copy.
+  std::size_t bytes() const;
+
+ private:
+  const regions::Table* table_ = nullptr;
+  int p_ = 0;
+  int stride_ = 0;  // doubles per block: 4 p coefficients + 4 offsets
+  std::vector<std::int32_t> block_begin_;  // R + 1, in blocks
+  std::vector<double> blocks_;             // blocks x stride_
+  std::vector<std::int32_t> row_index_;    // blocks x 4 signed indices (padding: kPadRow)
+};
+
+}  // namespace empc::online

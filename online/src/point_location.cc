@@ -1,0 +1,255 @@
+// SPDX-License-Identifier: MIT
+// Point location (see the header). This file is compiled with
+// -ffp-contract=off so that the packed kernels round each row's sum exactly
+// as the scalar reference Locate does, also in the AVX2 clone.
+#include "empc/online/point_location.h"
+
+#include <limits>
+
+namespace empc::online {
+namespace {
+
+constexpr int kLanes = 4;
+constexpr std::int32_t kPadRow = std::numeric_limits<std::int32_t>::min();
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
+#define EMPC_LOC_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define EMPC_LOC_CLONES
+#endif
+
+typedef double V4 __attribute__((vector_size(32), aligned(8)));
+#define EMPC_LD4(ptr) (*reinterpret_cast<const V4*>(ptr))
+
+// v = A_b theta - c_b for one block (row sums in index order, as Locate).
+#define EMPC_BLOCK_VALUES(blk, p, theta, v)                     \
+  do {                                                          \
+    const double t0_ = (theta)[0];                              \
+    (v) = EMPC_LD4(blk) * V4{t0_, t0_, t0_, t0_};               \
+    for (int i_ = 1; i_ < (p); ++i_) {                          \
+      const double ti_ = (theta)[i_];                           \
+      (v) += EMPC_LD4((blk) + kLanes * i_) * V4{ti_, ti_, ti_, ti_}; \
+    }                                                           \
+    (v) -= EMPC_LD4((blk) + kLanes * (p));                      \
+  } while (0)
+
+// Blocks tested: count when every row holds, else -(blocks tested) (exit at
+// the first block with a row above tol).
+EMPC_LOC_CLONES int TestBlocks(const double* blk, int count, int p, int stride,
+                               const double* theta, double tol) noexcept {
+  for (int b = 0; b < count; ++b, blk += stride) {
+    V4 v;
+    EMPC_BLOCK_VALUES(blk, p, theta, v);
+    if (v[0] > tol || v[1] > tol || v[2] > tol || v[3] > tol) return -(b + 1);
+  }
+  return count;
+}
+
+// Largest row value over the blocks and its position (first of ties).
+EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
+                                const double* theta, int* where) noexcept {
+  double best = -std::numeric_limits<double>::infinity();
+  *where = -1;
+  for (int b = 0; b < count; ++b, blk += stride) {
+    V4 v;
+    EMPC_BLOCK_VALUES(blk, p, theta, v);
+    for (int l = 0; l < kLanes; ++l)
+      if (v[l] > best) {
+        best = v[l];
+        *where = b * kLanes + l;
+      }
+  }
+  return best;
+}
+
+
+// s_j (a_h' theta - b_h) for the signed halfspace index s (> 0: violated).
+inline double Violation(const regions::Table& t, std::int32_t s, const double* theta) noexcept {
+  const int p = t.parameter_dim;
+  const std::int32_t h = s >= 0 ? s : ~s;
+  const double* a = &t.halfspace_normal[static_cast<std::size_t>(h) * p];
+  double v = 0;
+  for (int i = 0; i < p; ++i) v += a[i] * theta[i];
+  return s >= 0 ? v - t.halfspace_offset[h] : t.halfspace_offset[h] - v;
+}
+
+inline bool InDomain(const regions::Table& t, const double* theta) noexcept {
+  for (int i = 0; i < t.parameter_dim; ++i)
+    if (!(theta[i] >= t.domain_lb[i] - t.membership_tolerance &&
+          theta[i] <= t.domain_ub[i] + t.membership_tolerance))
+      return false;
+  return true;
+}
+
+}  // namespace
+
+LocateResult Locate(const regions::Table& t, const double* theta) noexcept {
+  LocateResult res;
+  const int p = t.parameter_dim;
+  if (!InDomain(t, theta)) return res;  // outside the domain nothing is stored
+  std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
+  while (code >= 0) {
+    const double* a = &t.tree_normal[static_cast<std::size_t>(code) * p];
+    double v = 0;
+    for (int i = 0; i < p; ++i) v += a[i] * theta[i];
+    ++res.nodes_visited;
+    code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
+  }
+  res.leaf = ~code;
+  const std::int32_t first = t.leaf_begin[res.leaf], last = t.leaf_begin[res.leaf + 1];
+  // Pass 1, membership: the first candidate (leaf order) whose halfspaces all
+  // hold. A candidate is rejected at its first violated halfspace; the table
+  // builder orders each region's halfspaces so that the likeliest rejecting
+  // one comes first.
+  for (std::int32_t c = first; c < last; ++c) {
+    const std::int32_t r = t.leaf_region[c];
+    bool inside = true;
+    for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
+      ++res.halfspace_tests;
+      if (Violation(t, t.region_halfspace[j], theta) > t.membership_tolerance) {
+        inside = false;
+        break;
+      }
+    }
+    if (inside) {
+      res.region = r;
+      res.law = t.region_law[r];
+      return res;
+    }
+  }
+  return res;
+}
+
+std::int32_t NearestCandidate(const regions::Table& t, std::int32_t leaf, const double* theta,
+                              int* tests) noexcept {
+  if (leaf < 0 || leaf >= t.num_leaves()) return -1;
+  // The candidate with the smallest largest violation; a candidate stops as
+  // soon as it cannot beat the best so far (ties: the first in leaf order).
+  std::int32_t nearest = -1;
+  double best_violation = std::numeric_limits<double>::infinity();
+  for (std::int32_t c = t.leaf_begin[leaf]; c < t.leaf_begin[leaf + 1]; ++c) {
+    const std::int32_t r = t.leaf_region[c];
+    double worst = -std::numeric_limits<double>::infinity();
+    for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
+      const double slack = Violation(t, t.region_halfspace[j], theta);
+      if (tests) ++*tests;
+      if (slack > worst) worst = slack;
+      if (worst >= best_violation) break;  // cannot win
+    }
+    if (worst < best_violation) {
+      best_violation = worst;
+      nearest = r;
+    }
+  }
+  return nearest;
+}
+
+bool InRegion(const regions::Table& t, std::int32_t r, const double* theta) noexcept {
+  for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j)
+    if (Violation(t, t.region_halfspace[j], theta) > t.membership_tolerance) return false;
+  return InDomain(t, theta);  // the stored domain bounds every region
+}
+
+void EvaluateLaw(const regions::Table& t, std::int32_t law, const double* theta,
+                 double* out) noexcept {
+  const int p = t.parameter_dim, d = t.law_dim;
+  const double* G = &t.law_gain[static_cast<std::size_t>(law) * d * p];
+  const double* g = &t.law_offset[static_cast<std::size_t>(law) * d];
+  for (int i = 0; i < d; ++i) {
+    double v = g[i];
+    for (int j = 0; j < p; ++j) v += G[i * p + j] * theta[j];
+    out[i] = v;
+  }
+}
+
+
+void RegionLocator::Setup(const regions::Table& t) {
+  table_ = &t;
+  p_ = t.parameter_dim;
+  stride_ = kLanes * (p_ + 1);
+  const std::int32_t R = t.num_regions();
+  block_begin_.assign(static_cast<std::size_t>(R) + 1, 0);
+  for (std::int32_t r = 0; r < R; ++r) {
+    const std::int32_t rows = t.region_begin[r + 1] - t.region_begin[r];
+    block_begin_[r + 1] = block_begin_[r] + (rows + kLanes - 1) / kLanes;
+  }
+  const std::size_t nblocks = static_cast<std::size_t>(block_begin_[R]);
+  blocks_.assign(nblocks * stride_, 0.0);
+  row_index_.assign(nblocks * kLanes, kPadRow);
+  for (std::int32_t r = 0; r < R; ++r) {
+    for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
+      const std::int32_t k = j - t.region_begin[r];
+      const std::size_t b = static_cast<std::size_t>(block_begin_[r]) + k / kLanes;
+      const int lane = k % kLanes;
+      const std::int32_t s = t.region_halfspace[j];
+      const std::int32_t h = s >= 0 ? s : ~s;
+      const double sign = s >= 0 ? 1.0 : -1.0;
+      double* blk = &blocks_[b * stride_];
+      for (int i = 0; i < p_; ++i)
+        blk[kLanes * i + lane] = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
+      blk[kLanes * p_ + lane] = sign * t.halfspace_offset[h];
+      row_index_[b * kLanes + lane] = s;
+    }
+    // Padding rows: 0' theta - inf = -inf (always hold, never the largest).
+    for (std::int32_t k = t.region_begin[r + 1] - t.region_begin[r];
+         k < (block_begin_[r + 1] - block_begin_[r]) * kLanes; ++k) {
+      const std::size_t b = static_cast<std::size_t>(block_begin_[r]) + k / kLanes;
+      blocks_[b * stride_ + kLanes * p_ + k % kLanes] = std::numeric_limits<double>::infinity();
+    }
+  }
+}
+
+LocateResult RegionLocator::Locate(const double* theta) const noexcept {
+  LocateResult res;
+  if (!table_) return res;
+  const regions::Table& t = *table_;
+  if (!InDomain(t, theta)) return res;
+  std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
+  while (code >= 0) {
+    const double* a = &t.tree_normal[static_cast<std::size_t>(code) * p_];
+    double v = 0;
+    for (int i = 0; i < p_; ++i) v += a[i] * theta[i];
+    ++res.nodes_visited;
+    code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
+  }
+  res.leaf = ~code;
+  const double tol = t.membership_tolerance;
+  for (std::int32_t c = t.leaf_begin[res.leaf]; c < t.leaf_begin[res.leaf + 1]; ++c) {
+    const std::int32_t r = t.leaf_region[c];
+    const int count = block_begin_[r + 1] - block_begin_[r];
+    const int tested = TestBlocks(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
+                                  count, p_, stride_, theta, tol);
+    res.halfspace_tests += kLanes * (tested >= 0 ? tested : -tested);
+    if (tested >= 0) {
+      res.region = r;
+      res.law = t.region_law[r];
+      return res;
+    }
+  }
+  return res;
+}
+
+bool RegionLocator::Contains(std::int32_t r, const double* theta) const noexcept {
+  if (!table_ || r < 0 || r >= table_->num_regions()) return false;
+  return TestBlocks(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
+                    block_begin_[r + 1] - block_begin_[r], p_, stride_, theta,
+                    table_->membership_tolerance) >= 0 &&
+         InDomain(*table_, theta);
+}
+
+double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
+                                   std::int32_t* argmax) const noexcept {
+  *argmax = kPadRow;
+  if (!table_ || r < 0 || r >= table_->num_regions()) return std::numeric_limits<double>::infinity();
+  int where = -1;
+  const double v = MaxValue(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
+                            block_begin_[r + 1] - block_begin_[r], p_, stride_, theta, &where);
+  if (where >= 0) *argmax = row_index_[static_cast<std::size_t>(block_begin_[r]) * kLanes + where];
+  return v;
+}
+
+std::size_t RegionLocator::bytes() const {
+  return blocks_.size() * sizeof(double) + (block_begin_.size() + row_index_.size()) * sizeof(std::int32_t);
+}
+
+}  // namespace empc::online
