@@ -507,13 +507,16 @@ void Report(const char* family) {
 // ---- tests -----------------------------------------------------------------
 
 // Under AddressSanitizer CGAL's rational arithmetic runs ~50x slower: the
-// sanitized pass keeps every family but drops most n = 40 MPC-like problems
-// (the solver code paths are the same; the Release pass runs them all).
+// sanitized pass generates every problem (same seeds, same sequence) but
+// checks every third one of each family and only two of the n = 40
+// MPC-like problems (the solver code paths are the same; the Release pass
+// checks them all: >= 440 problems).
 #if defined(__SANITIZE_ADDRESS__)
 constexpr bool kSanitized = true;
 #else
 constexpr bool kSanitized = false;
 #endif
+bool Checked(int t) { return !kSanitized || t % 3 == 0; }
 
 TEST(online_QpCgalOracle, CgalConventionSanity) {
   // min 1/2 * 4 z^2 - 4 z -> z = 1 (would be 0.5 if set_d took D, not 2D).
@@ -525,7 +528,10 @@ TEST(online_QpCgalOracle, CgalConventionSanity) {
 
 TEST(online_QpCgalOracle, RandomGeneric) {
   std::mt19937 rng(Seed(20261213u));
-  for (int t = 0; t < 120; ++t) CheckAgainstCgal(RandomGeneric(rng), "generic #" + std::to_string(t));
+  for (int t = 0; t < 120; ++t) {
+    const auto qp = RandomGeneric(rng);
+    if (Checked(t)) CheckAgainstCgal(qp, "generic #" + std::to_string(t));
+  }
   Report("generic");
 }
 
@@ -533,31 +539,41 @@ TEST(online_QpCgalOracle, MpcLike) {
   std::mt19937 rng(Seed(4242u));
   for (int t = 0; t < (kSanitized ? 52 : 60); ++t) {
     const int n = t < 50 ? 10 + 2 * (t % 6) : 40;
-    CheckAgainstCgal(RandomMpcLike(n, rng, false, 0.0), "mpc #" + std::to_string(t));
+    const auto qp = RandomMpcLike(n, rng, false, 0.0);
+    if (Checked(t) || n == 40) CheckAgainstCgal(qp, "mpc #" + std::to_string(t));
   }
   Report("mpc-like");
 }
 
 TEST(online_QpCgalOracle, Degenerate) {
   std::mt19937 rng(Seed(777u));
-  for (int t = 0; t < 120; ++t)
-    CheckAgainstCgal(RandomDegenerate(rng), "degenerate #" + std::to_string(t));
+  for (int t = 0; t < 120; ++t) {
+    const auto qp = RandomDegenerate(rng);
+    if (Checked(t)) CheckAgainstCgal(qp, "degenerate #" + std::to_string(t));
+  }
   Report("degenerate");
 }
 
 TEST(online_QpCgalOracle, NearlyDependentBadlyScaled) {
   std::mt19937 rng(Seed(31337u));
-  for (int t = 0; t < 80; ++t) CheckAgainstCgal(RandomNasty(rng), "nasty #" + std::to_string(t));
+  for (int t = 0; t < 80; ++t) {
+    const auto qp = RandomNasty(rng);
+    if (Checked(t)) CheckAgainstCgal(qp, "nasty #" + std::to_string(t));
+  }
   Report("nasty");
 }
 
 TEST(online_QpCgalOracle, InfeasibleHardAndSoft) {
   std::mt19937 rng(Seed(99u));
-  for (int t = 0; t < 40; ++t)
-    CheckAgainstCgal(RandomInfeasible(rng, t % 2 == 1), "infeasible #" + std::to_string(t));
+  for (int t = 0; t < 40; ++t) {
+    const auto qp = RandomInfeasible(rng, t % 2 == 1);
+    // a third of them, hard (even t) and soft (odd t) alike
+    if (!kSanitized || t % 6 < 2) CheckAgainstCgal(qp, "infeasible #" + std::to_string(t));
+  }
   for (int t = 0; t < 20; ++t) {
     const int n = t < 16 ? 10 + (t % 4) * 2 : 30;
-    CheckAgainstCgal(RandomMpcLike(n, rng, true, 0.1), "soft mpc #" + std::to_string(t));
+    const auto qp = RandomMpcLike(n, rng, true, 0.1);
+    if (Checked(t)) CheckAgainstCgal(qp, "soft mpc #" + std::to_string(t));
   }
   Report("infeasible/soft");
 }
