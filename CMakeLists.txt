@@ -27,8 +27,15 @@ target_compile_features(empc_build_flags INTERFACE cxx_std_17)
 target_compile_options(empc_build_flags INTERFACE
   $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>)
 if(EMPC_SANITIZE)
+  # UBSan without its "null" and "alignment" checks: those two instrument
+  # every pointer dereference and more than double the compile time of the
+  # Eigen-heavy sources (riccati.cc: 29 s at -O1, 84 s with them, 45 s
+  # without); a null dereference still stops the run under ASan (SEGV
+  # report). Overflow, shift, bounds, enum/bool, return, vla, pointer
+  # overflow and the other default checks stay on.
   target_compile_options(empc_build_flags INTERFACE
-    -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    -fsanitize=address,undefined -fno-sanitize=null,alignment -fno-omit-frame-pointer
+    -fno-sanitize-recover=undefined)
   target_link_options(empc_build_flags INTERFACE -fsanitize=address,undefined)
 endif()
 if(EMPC_BUILD_FUZZERS)

@@ -7,10 +7,14 @@
 #    (CGAL's exact check of the experiments' dumped QPs: CGAL's rational
 #    arithmetic is ~50x slower under ASan) and the full N = 5 partitions of
 #    paper cases 2 and 3 with their 1e5-point oracles (~160 s CPU under
-#    ASan; case 1's full partition, the mp-QP property tests and the MPI
-#    equivalence runs on cases 2 and 3 still run sanitized);
-#  - reduced: the CGAL oracle tests check every third problem of each family
-#    (tests/online/qp_cgal_oracle_test.cc, kSanitized).
+#    ASan), and the MPI equivalence runs on cases 2 and 3 and the resume
+#    after a budget stop (2-3 sanitized ranks each, ~230 s); case 1's full
+#    partition, the mp-QP property tests, the MPI runs on case 1 and the
+#    general mp-QP, the MPI jobs and the resume after kill -9 still run;
+#  - reduced: the CGAL oracle tests check every third problem of each
+#    family and one n = 40 MPC-like problem (qp_cgal_oracle_test.cc), the
+#    random textbook mp-QPs use 25 000 oracle points instead of 1e5
+#    (mpqp_textbook_test.cc); both via __SANITIZE_ADDRESS__.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 phase() { echo "== test.sh: $1 (at ${SECONDS} s)"; }
@@ -28,5 +32,5 @@ cmake --build build-asan -j"$(nproc)"
 phase "sanitized tests"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j"$(nproc)" -LE "install|exact_dump" \
-        -E 'MpqpPaperN5.FullPartitionMatchesTheOnlineQp/"paper-case[23]"'
+        -E 'MpqpPaperN5.FullPartitionMatchesTheOnlineQp/"paper-case[23]"|mpi_equivalence_case[23]|mpi_resume_budget'
 phase "done"

@@ -77,13 +77,21 @@ TEST(MpqpTextbook, Bemporad2002) {
   ExpectExact(pr, sol, 100000, 1, true);
 }
 
+// Under AddressSanitizer the ten random problems use 25 000 oracle points
+// each (the Release pass: 1e5; scripts/test.sh).
+#if defined(__SANITIZE_ADDRESS__)
+constexpr int kRandomOraclePoints = 25000;
+#else
+constexpr int kRandomOraclePoints = 100000;
+#endif
+
 TEST(MpqpTextbook, RandomProblemsTwoToFiveParameters) {
   for (int p = 2; p <= 5; ++p) {
     for (std::uint64_t seed = 1; seed <= (p <= 3 ? 3u : 2u); ++seed) {
       const MpqpProblem pr = testing::RandomProblem(100 * p + seed, 3 + p, p <= 3 ? 6 + 2 * p : 12, p);
       const MpqpSolution sol = SolveMpqp(pr);
       SCOPED_TRACE("p=" + std::to_string(p) + " seed=" + std::to_string(seed));
-      ExpectExact(pr, sol, 100000, seed, false);
+      ExpectExact(pr, sol, kRandomOraclePoints, seed, false);
     }
   }
 }

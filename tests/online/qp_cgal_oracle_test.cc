@@ -508,7 +508,7 @@ void Report(const char* family) {
 
 // Under AddressSanitizer CGAL's rational arithmetic runs ~50x slower: the
 // sanitized pass generates every problem (same seeds, same sequence) but
-// checks every third one of each family and only two of the n = 40
+// checks every third one of each family and only one of the n = 40
 // MPC-like problems (the solver code paths are the same; the Release pass
 // checks them all: >= 440 problems).
 #if defined(__SANITIZE_ADDRESS__)
@@ -540,7 +540,8 @@ TEST(online_QpCgalOracle, MpcLike) {
   for (int t = 0; t < (kSanitized ? 52 : 60); ++t) {
     const int n = t < 50 ? 10 + 2 * (t % 6) : 40;
     const auto qp = RandomMpcLike(n, rng, false, 0.0);
-    if (Checked(t) || n == 40) CheckAgainstCgal(qp, "mpc #" + std::to_string(t));
+    if (kSanitized ? (t % 3 == 0 && n < 40) || t == 50 : true)
+      CheckAgainstCgal(qp, "mpc #" + std::to_string(t));
   }
   Report("mpc-like");
 }

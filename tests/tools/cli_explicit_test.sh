@@ -3,17 +3,7 @@
 # build, bench, sim --controller explicit, compare.
 set -u
 EMPC="$1"; DATA="$2"
-W=$(mktemp -d)
-trap 'rm -rf "$W"' EXIT
-fail=0
-run() { # want, command...
-  local want="$1"; shift
-  "$@" >"$W/out" 2>"$W/err"; local rc=$?
-  if [ "$rc" != "$want" ]; then echo "FAIL ($*): exit $rc, wanted $want: $(tail -2 "$W/err")"; fail=1; return 1; fi
-  if [ "$want" != 0 ] && [ "$(grep -c . "$W/err")" != 1 ]; then echo "FAIL ($*): error not one line"; cat "$W/err"; fail=1; return 1; fi
-  echo "ok   $*"
-}
-py() { python3 - "$@" || { echo "FAIL python check $*"; fail=1; }; }
+source "$(dirname "$0")/lib.sh"
 
 # General mp-QP with a known answer: z = clip(-theta, -1, 1), 9 regions.
 run 0 "$EMPC" mpqp solve "$DATA/mpqp_box_clip.json" --out "$W/clip.empc" --json --quiet

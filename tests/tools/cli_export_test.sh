@@ -3,16 +3,7 @@
 # the exported files compiling as strict C99 on their own.
 set -u
 EMPC="$1"; DATA="$2"; CC="${3:-cc}"
-W=$(mktemp -d)
-trap 'rm -rf "$W"' EXIT
-fail=0
-run() { # want, command...
-  local want="$1"; shift
-  "$@" >"$W/out" 2>"$W/err"; local rc=$?
-  if [ "$rc" != "$want" ]; then echo "FAIL ($*): exit $rc, wanted $want: $(tail -2 "$W/err")"; fail=1; return 1; fi
-  if [ "$want" != 0 ] && [ "$(grep -c . "$W/err")" != 1 ]; then echo "FAIL ($*): error not one line"; cat "$W/err"; fail=1; return 1; fi
-  echo "ok   $*"
-}
+source "$(dirname "$0")/lib.sh"
 run 0 "$EMPC" export --help
 run 2 "$EMPC" export
 run 2 "$EMPC" export "$DATA/table_v1.empc"

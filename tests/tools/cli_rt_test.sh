@@ -4,18 +4,11 @@
 # (--time-scale); no timing is asserted, only counts and trajectories.
 set -u
 EMPC="$1"
-W=$(mktemp -d)
+RUN_ONE_LINE_ERRORS=0  # the rt loop reports several lines on a failed run
+source "$(dirname "$0")/lib.sh"
 PLANT_PID=""
 cleanup() { [ -n "$PLANT_PID" ] && kill "$PLANT_PID" 2>/dev/null; rm -rf "$W"; }
 trap cleanup EXIT
-fail=0
-run() { # want, command...
-  local want="$1"; shift
-  "$@" >"$W/out" 2>"$W/err"; local rc=$?
-  if [ "$rc" != "$want" ]; then echo "FAIL ($*): exit $rc, wanted $want: $(tail -2 "$W/err")"; fail=1; return 1; fi
-  echo "ok   $*"
-}
-py() { python3 - "$@" || { echo "FAIL python check $*"; fail=1; }; }
 SIM=(--scenario paper-case2 --horizon 3 --controller online --no-plot)
 COMMON=("${SIM[@]}" --no-rt)
 

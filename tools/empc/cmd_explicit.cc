@@ -416,6 +416,13 @@ int RunBench(const Argv& argv) {
   online::RegionLocator locator;
   locator.Setup(t);
   const double pack_us = Us(t_pack, Clock::now());
+  // What two clock reads cost (part of every timed lookup): the fastest of
+  // 1e5 back-to-back pairs.
+  double timer_us = 1e300;
+  for (int k = 0; k < 100000; ++k) {
+    const auto c0 = Clock::now();
+    timer_us = std::min(timer_us, Us(c0, Clock::now()));
+  }
   const int repeat = static_cast<int>(a.Integer("repeat", 5, 1, 1000));
   std::vector<Eigen::VectorXd> pts;
   long trajectory_points = 0;
@@ -522,6 +529,7 @@ int RunBench(const Argv& argv) {
             {"max_abs_du0_difference", worst_diff},
             {"load_us", load_us},
             {"pack_us", pack_us},
+            {"timer_overhead_us", timer_us},
             {"locator_bytes", locator.bytes()},
             {"table_bytes", t.PayloadBytes()},
             {"regions", t.num_regions()}};
@@ -548,6 +556,7 @@ int RunBench(const Argv& argv) {
                 sr.median, sr.p99, sr.max, disagreements);
     std::printf("  table: %d regions, %zu bytes, loaded in %.0f us; packed copy %zu bytes in %.0f us\n",
                 t.num_regions(), t.PayloadBytes(), load_us, locator.bytes(), pack_us);
+    std::printf("  every time above includes two clock reads: %.3f us\n", timer_us);
   }
   return disagreements == 0 ? 0 : 1;
 }
