@@ -452,7 +452,7 @@ int RunBench(const Argv& argv) {
   }
   online::ParametricQpSolver online_qp;
   SetupTableQp(t, true, online_qp);
-  std::vector<double> te, tq, tr, nodes, tests, iters;
+  std::vector<double> te, tq, tr, te_hit, te_miss, nodes, tests, iters;
   long hits = 0, agree = 0, compared = 0, disagreements = 0;
   double worst_diff = 0;
   Eigen::VectorXd law(t.law_dim);
@@ -493,6 +493,7 @@ int RunBench(const Argv& argv) {
       best_q = std::min(best_q, Us(a0, a1));
     }
     te.push_back(best_e);
+    (loc.region >= 0 ? te_hit : te_miss).push_back(best_e);
     tq.push_back(best_q);
     nodes.push_back(loc.nodes_visited);
     tests.push_back(loc.halfspace_tests);
@@ -509,6 +510,13 @@ int RunBench(const Argv& argv) {
   }
   const auto se = offline::ComputeStats(te), sq = offline::ComputeStats(tq),
              sr = offline::ComputeStats(tr);
+  // Hits and misses apart: a miss is the lookup proving that no stored
+  // region holds theta (the whole leaf), and the fallback QP follows it.
+  const auto stats_json = [](const std::vector<double>& v) {
+    if (v.empty()) return json{{"points", 0}};
+    const auto st = offline::ComputeStats(v);
+    return json{{"points", v.size()}, {"median", st.median}, {"p99", st.p99}, {"max", st.max}};
+  };
   const auto sn = offline::ComputeStats(nodes), st = offline::ComputeStats(tests),
              si = offline::ComputeStats(iters);
   const double hit_rate = pts.empty() ? 0 : double(hits) / pts.size();
@@ -518,6 +526,8 @@ int RunBench(const Argv& argv) {
             {"explicit_us", {{"median", se.median}, {"p99", se.p99}, {"max", se.max}}},
             {"online_us", {{"median", sq.median}, {"p99", sq.p99}, {"max", sq.max}}},
             {"reference_locate_us", {{"median", sr.median}, {"p99", sr.p99}, {"max", sr.max}}},
+            {"explicit_hits_us", stats_json(te_hit)},
+            {"explicit_misses_us", stats_json(te_miss)},
             {"locator_disagreements", disagreements},
             {"speedup", {{"median", se.median > 0 ? sq.median / se.median : 0.0},
                          {"max", se.max > 0 ? sq.max / se.max : 0.0}}},
@@ -547,6 +557,12 @@ int RunBench(const Argv& argv) {
     std::printf("%zu points, hit rate %.4f\n", pts.size(), hit_rate);
     std::printf("  explicit: median %.3f us, p99 %.3f us, max %.3f us (tree nodes median %.0f, halfspace tests median %.0f)\n",
                 se.median, se.p99, se.max, sn.median, st.median);
+    for (const auto& [name, v] : {std::pair{"hits", &te_hit}, std::pair{"misses", &te_miss}}) {
+      if (v->empty()) continue;
+      const auto st = offline::ComputeStats(*v);
+      std::printf("    %s (%zu points): median %.3f us, p99 %.3f us, max %.3f us\n", name, v->size(),
+                  st.median, st.p99, st.max);
+    }
     std::printf("  online QP: median %.3f us, p99 %.3f us, max %.3f us (iterations median %.0f, max %.0f)\n",
                 sq.median, sq.p99, sq.max, si.median, si.max);
     std::printf("  speed-up: %.1fx median, %.1fx worst; explicit vs QP on hits: max |du0 diff| %.2e\n",
