@@ -81,21 +81,27 @@ inline bool InDomain(const regions::Table& t, const double* theta) noexcept {
   return true;
 }
 
-}  // namespace
-
-LocateResult Locate(const regions::Table& t, const double* theta) noexcept {
-  LocateResult res;
+// The leaf of theta: node i sends theta left when tree_normal_i' theta <=
+// tree_offset_i (the sum in index order). Counts the nodes visited.
+inline std::int32_t DescendTree(const regions::Table& t, const double* theta, int* nodes) noexcept {
   const int p = t.parameter_dim;
-  if (!InDomain(t, theta)) return res;  // outside the domain nothing is stored
   std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
   while (code >= 0) {
     const double* a = &t.tree_normal[static_cast<std::size_t>(code) * p];
     double v = 0;
     for (int i = 0; i < p; ++i) v += a[i] * theta[i];
-    ++res.nodes_visited;
+    ++*nodes;
     code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
   }
-  res.leaf = ~code;
+  return ~code;
+}
+
+}  // namespace
+
+LocateResult Locate(const regions::Table& t, const double* theta) noexcept {
+  LocateResult res;
+  if (!InDomain(t, theta)) return res;  // outside the domain nothing is stored
+  res.leaf = DescendTree(t, theta, &res.nodes_visited);
   const std::int32_t first = t.leaf_begin[res.leaf], last = t.leaf_begin[res.leaf + 1];
   // Pass 1, membership: the first candidate (leaf order) whose halfspaces all
   // hold. A candidate is rejected at its first violated halfspace; the table
@@ -204,15 +210,7 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   if (!table_) return res;
   const regions::Table& t = *table_;
   if (!InDomain(t, theta)) return res;
-  std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
-  while (code >= 0) {
-    const double* a = &t.tree_normal[static_cast<std::size_t>(code) * p_];
-    double v = 0;
-    for (int i = 0; i < p_; ++i) v += a[i] * theta[i];
-    ++res.nodes_visited;
-    code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
-  }
-  res.leaf = ~code;
+  res.leaf = DescendTree(t, theta, &res.nodes_visited);
   const double tol = t.membership_tolerance;
   for (std::int32_t c = t.leaf_begin[res.leaf]; c < t.leaf_begin[res.leaf + 1]; ++c) {
     const std::int32_t r = t.leaf_region[c];
