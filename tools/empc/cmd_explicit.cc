@@ -392,9 +392,10 @@ const char* kBenchHelp =
     "closed-loop trajectory of the table's scenario (online control) and K\n"
     "random points of the table's domain (default 2000), or the points of\n"
     "FILE. Each point is timed R times (default 5) and the fastest kept.\n"
-    "Reports median, p99, max, the work counts (tree nodes, halfspace tests,\n"
-    "QP iterations), the lookup on the table as stored (reference) and the\n"
-    "points where the two lookups disagree (must be 0).\n"
+    "Reports median, p99, max (explicit also for hits and misses apart), the\n"
+    "work counts (tree nodes, halfspace tests, QP iterations), the lookup on\n"
+    "the table as stored (reference) and the points where the two lookups\n"
+    "disagree (must be 0; exit 1 otherwise).\n"
     "  --plot FILE   histogram and CDF of both times per point (gnuplot; .png or .svg)\n";
 
 }  // namespace

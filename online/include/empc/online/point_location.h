@@ -61,7 +61,8 @@ bool InRegion(const regions::Table& table, std::int32_t r, const double* theta) 
 void EvaluateLaw(const regions::Table& table, std::int32_t law, const double* theta,
                  double* out) noexcept;
 
-
+/// The packed copy of a table's regions (see the file comment): what the
+/// explicit controller locates theta with.
 class RegionLocator {
  public:
   /// Packs the regions of t, which must be valid (Table::Validate() == "")
