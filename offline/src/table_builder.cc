@@ -331,14 +331,9 @@ void OrderForEarlyExit(const TableBuildOptions& o, regions::Table& t) {
     for (std::int32_t c = t.leaf_begin[loc.leaf]; c < t.leaf_begin[loc.leaf + 1]; ++c) {
       const std::int32_t r = t.leaf_region[c];
       if (r == loc.region) break;
-      for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
-        const std::int32_t sh = t.region_halfspace[j];
-        const std::int32_t h = sh >= 0 ? sh : ~sh;
-        double v = 0;
-        for (int i = 0; i < p; ++i) v += t.halfspace_normal[static_cast<std::size_t>(h) * p + i] * x(i);
-        const double slack = sh >= 0 ? v - t.halfspace_offset[h] : t.halfspace_offset[h] - v;
-        if (slack > t.membership_tolerance) rejections[j] += 1.0;
-      }
+      for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j)
+        if (online::SignedViolation(t, t.region_halfspace[j], x.data()) > t.membership_tolerance)
+          rejections[j] += 1.0;
     }
   }
   std::vector<std::pair<double, std::int32_t>> entries;

@@ -54,7 +54,8 @@ std::int32_t ExplicitController::Walk(std::int32_t r, const double* theta, int* 
     std::int32_t worst_s = 0;
     const double worst = locator_.MaxViolation(r, theta, &worst_s);
     *tests += t.region_begin[r + 1] - t.region_begin[r];
-    if (!(worst > t.membership_tolerance)) return locator_.Contains(r, theta) ? r : -1;
+    // Every row of r holds; the domain box bounds every region.
+    if (!(worst > t.membership_tolerance)) return InDomain(t, theta) ? r : -1;
     if (step == kMaxWalkSteps) break;
     // Neighbours across that facet use the opposite sign of the same plane.
     const std::int32_t opposite = ~worst_s;

@@ -64,23 +64,6 @@ EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
 
 
 // s_j (a_h' theta - b_h) for the signed halfspace index s (> 0: violated).
-inline double Violation(const regions::Table& t, std::int32_t s, const double* theta) noexcept {
-  const int p = t.parameter_dim;
-  const std::int32_t h = s >= 0 ? s : ~s;
-  const double* a = &t.halfspace_normal[static_cast<std::size_t>(h) * p];
-  double v = 0;
-  for (int i = 0; i < p; ++i) v += a[i] * theta[i];
-  return s >= 0 ? v - t.halfspace_offset[h] : t.halfspace_offset[h] - v;
-}
-
-inline bool InDomain(const regions::Table& t, const double* theta) noexcept {
-  for (int i = 0; i < t.parameter_dim; ++i)
-    if (!(theta[i] >= t.domain_lb[i] - t.membership_tolerance &&
-          theta[i] <= t.domain_ub[i] + t.membership_tolerance))
-      return false;
-  return true;
-}
-
 // The leaf of theta: node i sends theta left when tree_normal_i' theta <=
 // tree_offset_i (the sum in index order). Counts the nodes visited.
 inline std::int32_t DescendTree(const regions::Table& t, const double* theta, int* nodes) noexcept {
@@ -98,6 +81,23 @@ inline std::int32_t DescendTree(const regions::Table& t, const double* theta, in
 
 }  // namespace
 
+double SignedViolation(const regions::Table& t, std::int32_t s, const double* theta) noexcept {
+  const int p = t.parameter_dim;
+  const std::int32_t h = s >= 0 ? s : ~s;
+  const double* a = &t.halfspace_normal[static_cast<std::size_t>(h) * p];
+  double v = 0;
+  for (int i = 0; i < p; ++i) v += a[i] * theta[i];
+  return s >= 0 ? v - t.halfspace_offset[h] : t.halfspace_offset[h] - v;
+}
+
+bool InDomain(const regions::Table& t, const double* theta) noexcept {
+  for (int i = 0; i < t.parameter_dim; ++i)
+    if (!(theta[i] >= t.domain_lb[i] - t.membership_tolerance &&
+          theta[i] <= t.domain_ub[i] + t.membership_tolerance))
+      return false;
+  return true;
+}
+
 LocateResult Locate(const regions::Table& t, const double* theta) noexcept {
   LocateResult res;
   if (!InDomain(t, theta)) return res;  // outside the domain nothing is stored
@@ -112,7 +112,7 @@ LocateResult Locate(const regions::Table& t, const double* theta) noexcept {
     bool inside = true;
     for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
       ++res.halfspace_tests;
-      if (Violation(t, t.region_halfspace[j], theta) > t.membership_tolerance) {
+      if (SignedViolation(t, t.region_halfspace[j], theta) > t.membership_tolerance) {
         inside = false;
         break;
       }
@@ -137,7 +137,7 @@ std::int32_t NearestCandidate(const regions::Table& t, std::int32_t leaf, const 
     const std::int32_t r = t.leaf_region[c];
     double worst = -std::numeric_limits<double>::infinity();
     for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
-      const double slack = Violation(t, t.region_halfspace[j], theta);
+      const double slack = SignedViolation(t, t.region_halfspace[j], theta);
       if (tests) ++*tests;
       if (slack > worst) worst = slack;
       if (worst >= best_violation) break;  // cannot win
@@ -152,7 +152,7 @@ std::int32_t NearestCandidate(const regions::Table& t, std::int32_t leaf, const 
 
 bool InRegion(const regions::Table& t, std::int32_t r, const double* theta) noexcept {
   for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j)
-    if (Violation(t, t.region_halfspace[j], theta) > t.membership_tolerance) return false;
+    if (SignedViolation(t, t.region_halfspace[j], theta) > t.membership_tolerance) return false;
   return InDomain(t, theta);  // the stored domain bounds every region
 }
 

@@ -27,14 +27,15 @@ TEST(Tuning, BrysonRuleScaledToTheGivenR) {
 TEST(Tuning, ObjectiveTermsOfAShortRun) {
   Scenario s = LoadScenario("paper-case2");
   s.mpc.horizon = 5;
-  constexpr double kSimulatedSeconds = 6.0;  // model time of the closed loop, not wall time
-  const TuneTerms t = EvaluateTuning(s, kSimulatedSeconds);
+  constexpr double kRunLength = 6.0;  // model time of the closed loop, not wall time
+  const TuneTerms t = EvaluateTuning(s, kRunLength);
   EXPECT_TRUE(t.feasible);
   EXPECT_GT(t.iae, 0);
   EXPECT_GE(t.overshoot, 0);
-  EXPECT_GE(t.saturated_seconds, 0);
-  // Simulated time spent at an input bound is a part of the simulated run.
-  EXPECT_LE(t.saturated_seconds, kSimulatedSeconds);
+  // The samples at an input bound are a share of the run's samples.
+  const double saturated_share = t.saturated_seconds / kRunLength;
+  EXPECT_GE(saturated_share, 0.0);
+  EXPECT_LE(saturated_share, 1.0);
   EXPECT_TRUE(std::isfinite(t.min_clearance));  // case 2 has an obstacle
   const double J = t.iae + 5 * t.overshoot + 0.1 * t.saturated_seconds +
                    10 * std::max(0.0, 0.02 - t.min_clearance);

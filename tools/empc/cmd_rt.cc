@@ -176,14 +176,8 @@ int RunRt(const Argv& argv) {
   offline::Scenario s = offline::LoadScenario(scenario_arg);
   s.mpc.horizon = static_cast<int>(a.Integer("horizon", s.mpc.horizon, 1, 500));
   if (a.Has("table") && a.Has("bundle")) throw UsageError("--table and --bundle exclude each other");
-  const std::string controller = a.String(
-      "controller", a.Has("table") ? "explicit" : a.Has("bundle") ? "scheduled" : "online");
-  if (controller != "online" && controller != "explicit" && controller != "scheduled")
-    throw UsageError("--controller must be 'online', 'explicit' or 'scheduled'");
-  if (controller == "explicit" && !a.Has("table"))
-    throw UsageError("--controller explicit needs --table FILE");
-  if (controller == "scheduled" && !a.Has("bundle"))
-    throw UsageError("--controller scheduled needs --bundle DIR");
+  const std::string controller =
+      ControllerArg(a, a.Has("table") ? "explicit" : a.Has("bundle") ? "scheduled" : "online");
   const double duration = a.Double("duration", s.duration);
   if (!(duration > 0) || duration > 1e5) throw UsageError("--duration must be in (0, 1e5] s");
   const std::string out_dir = a.String("out");

@@ -50,13 +50,7 @@ int RunSim(const Argv& argv) {
   if (a.Has("help")) return std::fputs(kHelp, stdout), 0;
   offline::Scenario scenario = offline::LoadScenario(a.String("scenario"));
   scenario.mpc.horizon = static_cast<int>(a.Integer("horizon", scenario.mpc.horizon, 1, 500));
-  const std::string controller = a.String("controller", "online");
-  if (controller != "online" && controller != "explicit" && controller != "scheduled")
-    throw UsageError("--controller must be 'online', 'explicit' or 'scheduled'");
-  if (controller == "scheduled" && !a.Has("bundle"))
-    throw UsageError("--controller scheduled needs --bundle DIR");
-  if (controller == "explicit" && !a.Has("table"))
-    throw UsageError("--controller explicit needs --table FILE");
+  const std::string controller = ControllerArg(a, "online");
   const double duration = a.Double("duration", scenario.duration);
   if (!(duration > 0) || duration > 1e5) throw UsageError("--duration must be in (0, 1e5] s");
   const std::string out_dir = a.String("out");

@@ -5,6 +5,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "empc/cli_args.h"
 #include "empc/regions/table_io.h"
 
 namespace empc::cli {
@@ -188,6 +189,17 @@ void PrintSummary(std::FILE* out, const offline::Scenario& s, const json& m) {
   std::fprintf(out, "  QP time: median %.2f us, p99 %.2f us, max %.2f us; iterations median %.0f, max %.0f\n",
                t["median"].get<double>(), t["p99"].get<double>(), t["max"].get<double>(),
                m["qp_iterations"]["median"].get<double>(), m["qp_iterations"]["max"].get<double>());
+}
+
+std::string ControllerArg(const Args& a, const std::string& fallback) {
+  const std::string controller = a.String("controller", fallback);
+  if (controller != "online" && controller != "explicit" && controller != "scheduled")
+    throw UsageError("--controller must be 'online', 'explicit' or 'scheduled'");
+  if (controller == "explicit" && !a.Has("table"))
+    throw UsageError("--controller explicit needs --table FILE");
+  if (controller == "scheduled" && !a.Has("bundle"))
+    throw UsageError("--controller scheduled needs --bundle DIR");
+  return controller;
 }
 
 }  // namespace empc::cli

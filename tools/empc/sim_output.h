@@ -34,6 +34,11 @@ plot::PlotResult PlotClosedLoop(const offline::Scenario& s, const SimRun& run,
 void PrintSummary(std::FILE* out, const offline::Scenario& s, const nlohmann::json& metrics);
 
 class Args;
+/// The --controller of `empc sim` / `empc rt`: "online", "explicit" (needs
+/// --table) or "scheduled" (needs --bundle); `fallback` when not given.
+/// Throws UsageError otherwise.
+std::string ControllerArg(const Args& a, const std::string& fallback);
+
 /// `empc sim --controller scheduled` (cmd_bundle.cc).
 int RunSimScheduled(const Args& a, const offline::Scenario& scenario, double duration,
                     const std::string& out_dir);

@@ -81,22 +81,21 @@ plot::PlotResult PlotTimings(const std::vector<double>& te, const std::vector<do
   const int bins = 40;
   for (int k = 0; k <= bins; ++k) edges.push_back(lo * std::pow(hi / lo, double(k) / bins));
 
-  plot::Panel h;
-  h.title = "histogram (logarithmic bins)";
-  h.x_label = "time per point [us]";
-  h.y_label = "share of points";
-  h.log_x = true;
-  h.x_min = lo;
-  h.x_max = hi;
+  // Both panels: time per point on the same logarithmic axis.
+  const auto time_panel = [&](const char* title, const char* y_label) {
+    plot::Panel panel;
+    panel.title = title;
+    panel.x_label = "time per point [us]";
+    panel.y_label = y_label;
+    panel.log_x = true;
+    panel.x_min = lo;
+    panel.x_max = hi;
+    return panel;
+  };
+  plot::Panel h = time_panel("histogram (logarithmic bins)", "share of points");
   h.series = {Histogram(te, edges, "explicit lookup", "#1f77b4"),
               Histogram(tq, edges, "online QP", "#d62728")};
-  plot::Panel c;
-  c.title = "empirical CDF";
-  c.x_label = "time per point [us]";
-  c.y_label = "share of points <= t";
-  c.log_x = true;
-  c.x_min = lo;
-  c.x_max = hi;
+  plot::Panel c = time_panel("empirical CDF", "share of points <= t");
   c.y_min = 0;
   c.y_max = 1.02;
   c.key = "bottom right";

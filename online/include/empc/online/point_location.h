@@ -54,6 +54,13 @@ LocateResult Locate(const regions::Table& table, const double* theta) noexcept;
 std::int32_t NearestCandidate(const regions::Table& table, std::int32_t leaf,
                               const double* theta, int* tests) noexcept;
 
+/// s (a_h' theta - b_h) for the signed halfspace index s of the table
+/// (s >= 0: +h, s < 0: -h with h = ~s); > 0 means violated.
+double SignedViolation(const regions::Table& table, std::int32_t s, const double* theta) noexcept;
+
+/// theta lies in the table's domain box (within the membership tolerance).
+bool InDomain(const regions::Table& table, const double* theta) noexcept;
+
 /// True when theta satisfies every halfspace of region r (and the domain).
 bool InRegion(const regions::Table& table, std::int32_t r, const double* theta) noexcept;
 
