@@ -53,6 +53,30 @@ EMPC_QP_CLONES double Dot(const double* a, const double* b, int len) noexcept {
 EMPC_QP_CLONES void MultiAxpy(double* y, int len, const double* base, long ld, const int* idx,
                               const double* coef, int count) noexcept {
   int c = 0;
+  for (; c + 8 <= count; c += 8) {
+    const double* x0 = base + idx[c] * ld;
+    const double* x1 = base + idx[c + 1] * ld;
+    const double* x2 = base + idx[c + 2] * ld;
+    const double* x3 = base + idx[c + 3] * ld;
+    const double* x4 = base + idx[c + 4] * ld;
+    const double* x5 = base + idx[c + 5] * ld;
+    const double* x6 = base + idx[c + 6] * ld;
+    const double* x7 = base + idx[c + 7] * ld;
+    const double a0 = coef[c], a1 = coef[c + 1], a2 = coef[c + 2], a3 = coef[c + 3];
+    const double a4 = coef[c + 4], a5 = coef[c + 5], a6 = coef[c + 6], a7 = coef[c + 7];
+    const V4 b0 = {a0, a0, a0, a0}, b1 = {a1, a1, a1, a1}, b2 = {a2, a2, a2, a2},
+             b3 = {a3, a3, a3, a3}, b4 = {a4, a4, a4, a4}, b5 = {a5, a5, a5, a5},
+             b6 = {a6, a6, a6, a6}, b7 = {a7, a7, a7, a7};
+    int i = 0;
+    for (; i + 4 <= len; i += 4)
+      EMPC_ST4(y + i, EMPC_LD4(y + i) - (((b0 * EMPC_LD4(x0 + i) + b1 * EMPC_LD4(x1 + i)) +
+                                          (b2 * EMPC_LD4(x2 + i) + b3 * EMPC_LD4(x3 + i))) +
+                                         ((b4 * EMPC_LD4(x4 + i) + b5 * EMPC_LD4(x5 + i)) +
+                                          (b6 * EMPC_LD4(x6 + i) + b7 * EMPC_LD4(x7 + i)))));
+    for (; i < len; ++i)
+      y[i] -= ((a0 * x0[i] + a1 * x1[i]) + (a2 * x2[i] + a3 * x3[i])) +
+              ((a4 * x4[i] + a5 * x5[i]) + (a6 * x6[i] + a7 * x7[i]));
+  }
   for (; c + 4 <= count; c += 4) {
     const double* x0 = base + idx[c] * ld;
     const double* x1 = base + idx[c + 1] * ld;
@@ -78,27 +102,100 @@ EMPC_QP_CLONES void MultiAxpy(double* y, int len, const double* base, long ld, c
 }
 
 // L x = b in place, L lower (k x k used, column-major, leading dimension ld).
-EMPC_QP_CLONES void LowerSolve(const double* L, long ld, int k, double* x) noexcept {
-  for (int c = 0; c < k; ++c) {
+// Blocks of four columns: solve the 4 x 4 diagonal block, then subtract the
+// four columns from the rest of x in one fused sweep (x is read and written
+// once per block, not once per column).
+EMPC_QP_CLONES void LowerSolve(const double* L, long ld, const double* inv_diag, int k,
+                                double* x) noexcept {
+  int c = 0;
+  for (; c + 4 <= k; c += 4) {
+    const double* c0 = L + c * ld;
+    const double* c1 = c0 + ld;
+    const double* c2 = c1 + ld;
+    const double* c3 = c2 + ld;
+    const double x0 = x[c] * inv_diag[c];
+    const double x1 = (x[c + 1] - c0[c + 1] * x0) * inv_diag[c + 1];
+    const double x2 = (x[c + 2] - c0[c + 2] * x0 - c1[c + 2] * x1) * inv_diag[c + 2];
+    const double x3 =
+        (x[c + 3] - c0[c + 3] * x0 - c1[c + 3] * x1 - c2[c + 3] * x2) * inv_diag[c + 3];
+    x[c] = x0;
+    x[c + 1] = x1;
+    x[c + 2] = x2;
+    x[c + 3] = x3;
+    const V4 b0 = {x0, x0, x0, x0}, b1 = {x1, x1, x1, x1}, b2 = {x2, x2, x2, x2},
+             b3 = {x3, x3, x3, x3};
+    int i = c + 4;
+    for (; i + 4 <= k; i += 4)
+      EMPC_ST4(x + i, EMPC_LD4(x + i) - ((b0 * EMPC_LD4(c0 + i) + b1 * EMPC_LD4(c1 + i)) +
+                                        (b2 * EMPC_LD4(c2 + i) + b3 * EMPC_LD4(c3 + i))));
+    for (; i < k; ++i) x[i] -= (x0 * c0[i] + x1 * c1[i]) + (x2 * c2[i] + x3 * c3[i]);
+  }
+  for (; c < k; ++c) {
     const double* col = L + c * ld;
-    const double xc = x[c] / col[c];
+    const double xc = x[c] * inv_diag[c];
     x[c] = xc;
-    const int len = k - c - 1;
-    const V4 b = {xc, xc, xc, xc};
-    double* y = x + c + 1;
-    const double* v = col + c + 1;
-    int i = 0;
-    for (; i + 4 <= len; i += 4) EMPC_ST4(y + i, EMPC_LD4(y + i) - b * EMPC_LD4(v + i));
-    for (; i < len; ++i) y[i] -= xc * v[i];
+    for (int i = c + 1; i < k; ++i) x[i] -= xc * col[i];
   }
 }
 
-// L' x = b in place.
-EMPC_QP_CLONES void UpperSolve(const double* L, long ld, int k, double* x) noexcept {
-  for (int p = k - 1; p >= 0; --p) {
+// L' x = b in place. Blocks of four rows from the bottom: four dot products
+// of L's columns with the solved tail of x in one sweep, then the 4 x 4
+// triangle.
+EMPC_QP_CLONES void UpperSolve(const double* L, long ld, const double* inv_diag, int k,
+                                double* x) noexcept {
+  int p = k - 1;
+  for (; p >= 0 && ((p + 1) & 3) != 0; --p) {  // k mod 4 rows at the bottom
     const double* col = L + p * ld;
-    const int len = k - p - 1;
-    x[p] = (x[p] - Dot(col + p + 1, x + p + 1, len)) / col[p];
+    double r = x[p];
+    for (int i = p + 1; i < k; ++i) r -= col[i] * x[i];
+    x[p] = r * inv_diag[p];
+  }
+  for (; p >= 3; p -= 4) {
+    const int p0 = p - 3;
+    const double* c0 = L + p0 * ld;
+    const double* c1 = c0 + ld;
+    const double* c2 = c1 + ld;
+    const double* c3 = c2 + ld;
+    V4 s0 = {0, 0, 0, 0}, s1 = s0, s2 = s0, s3 = s0;
+    int i = p0 + 4;
+    for (; i + 4 <= k; i += 4) {
+      const V4 xv = EMPC_LD4(x + i);
+      s0 += EMPC_LD4(c0 + i) * xv;
+      s1 += EMPC_LD4(c1 + i) * xv;
+      s2 += EMPC_LD4(c2 + i) * xv;
+      s3 += EMPC_LD4(c3 + i) * xv;
+    }
+    double t0 = (s0[0] + s0[2]) + (s0[1] + s0[3]);
+    double t1 = (s1[0] + s1[2]) + (s1[1] + s1[3]);
+    double t2 = (s2[0] + s2[2]) + (s2[1] + s2[3]);
+    double t3 = (s3[0] + s3[2]) + (s3[1] + s3[3]);
+    for (; i < k; ++i) {
+      t0 += c0[i] * x[i];
+      t1 += c1[i] * x[i];
+      t2 += c2[i] * x[i];
+      t3 += c3[i] * x[i];
+    }
+    const double x3 = (x[p0 + 3] - t3) * inv_diag[p0 + 3];
+    const double x2 = (x[p0 + 2] - t2 - c2[p0 + 3] * x3) * inv_diag[p0 + 2];
+    const double x1 = (x[p0 + 1] - t1 - c1[p0 + 2] * x2 - c1[p0 + 3] * x3) * inv_diag[p0 + 1];
+    const double x0 =
+        (x[p0] - t0 - c0[p0 + 1] * x1 - c0[p0 + 2] * x2 - c0[p0 + 3] * x3) * inv_diag[p0];
+    x[p0] = x0;
+    x[p0 + 1] = x1;
+    x[p0 + 2] = x2;
+    x[p0 + 3] = x3;
+  }
+}
+
+// One step of the rank-one Cholesky update (L L' + t t'): with c = r / l_ii,
+// s = t_a / l_ii, the column below the diagonal becomes (l + s t) / c and
+// t becomes c t - s l_new (len entries).
+EMPC_QP_CLONES void RotateColumn(double* col, double* t, int len, double c, double s) noexcept {
+  const double inv_c = 1.0 / c;
+  for (int b = 0; b < len; ++b) {
+    const double l = (col[b] + s * t[b]) * inv_c;
+    col[b] = l;
+    t[b] = c * t[b] - s * l;
   }
 }
 }  // namespace
@@ -167,7 +264,11 @@ class DualActiveSetCore {
     dense_val_.setZero(static_cast<Eigen::Index>(dense_rows_.size()));
     K_ = At.transpose() * HinvAt_;
     K_ = 0.5 * (K_ + K_.transpose()).eval();
+    // 1 / |m_i| = 1 / sqrt(K_ii): pricing measures distances to hyperplanes.
+    inv_mnorm_.resize(m_);
+    for (int i = 0; i < m_; ++i) inv_mnorm_(i) = 1.0 / std::sqrt(std::max(K_(i, i), 1e-300));
     L_.setZero(n_, n_);
+    inv_diag_.setZero(n_);
     zu_.setZero(n_);
     z_.setZero(n_);
     lam_.setZero(n_);
@@ -227,6 +328,7 @@ class DualActiveSetCore {
                    const Eigen::Ref<const Eigen::VectorXd>& ub, bool warm, int max_iter,
                    int* iterations) noexcept {
     int iters = 0;
+    cand_count_ = 0;
     ComputeBounds(f, lb, ub);
     if (!warm) {
       for (int p = 0; p < k_; ++p) ws_pos_[ws_row_[p]] = -1;
@@ -274,24 +376,14 @@ class DualActiveSetCore {
         break;
       }
       if (target < 0) {
-        // Primal values m_i v with v = -M_W' lambda_W.
-        mv_.setZero();
-        MultiAxpy(mv_.data(), m_, K_.data(), K_.outerStride(), ws_row_.data(), lam_.data(), k_);
-        double best = 0.0;
-        for (int i = 0; i < m_; ++i) {
-          if (ws_pos_[i] >= 0) continue;
-          const double up = mv_(i) - bu_(i);
-          const double lo = bl_(i) - mv_(i);
-          if (up > tol_(i) && up > best) {
-            best = up;
-            target = i;
-            sigma = 1;
-          } else if (lo > tol_(i) && lo > best) {
-            best = lo;
-            target = i;
-            sigma = -1;
-          }
-        }
+        // Pricing: the most violated row, measured as the distance to its
+        // hyperplane in the transformed space (violation / |m_i|). A full
+        // pass costs O(m k); it also keeps the runners-up, and the next
+        // additions take the most violated of those that still are (O(k)
+        // each) before another full pass. Optimality is only declared by a
+        // full pass.
+        PickCandidate(&target, &sigma);
+        if (target < 0) PriceAll(&target, &sigma);
         if (target < 0) {
           if (!stale) break;  // optimal
           // Confirm with freshly computed multipliers.
@@ -388,6 +480,83 @@ class DualActiveSetCore {
     }
   }
 
+  // Re-prices the candidates kept by the last PriceAll() at the current
+  // multipliers: drops those no longer violated, picks the most violated.
+  void PickCandidate(int* target, int* sigma) noexcept {
+    double best = 0.0;
+    int keep = 0;
+    for (int c = 0; c < cand_count_; ++c) {
+      const int i = cand_row_[c];
+      if (ws_pos_[i] >= 0) continue;
+      double val = 0.0;
+      for (int p = 0; p < k_; ++p) val -= K_(ws_row_[p], i) * lam_(p);
+      double score;
+      int side;
+      if (val - bu_(i) > tol_(i)) {
+        score = (val - bu_(i)) * inv_mnorm_(i);
+        side = 1;
+      } else if (bl_(i) - val > tol_(i)) {
+        score = (bl_(i) - val) * inv_mnorm_(i);
+        side = -1;
+      } else {
+        continue;
+      }
+      cand_row_[keep++] = i;
+      if (score > best) {
+        best = score;
+        *target = i;
+        *sigma = side;
+      }
+    }
+    cand_count_ = keep;
+  }
+
+  // Full pricing: primal values m_i v (v = -M_W' lambda_W) of every row; the
+  // most violated row becomes the target, the next kCandidates are kept.
+  void PriceAll(int* target, int* sigma) noexcept {
+    mv_.setZero();
+    MultiAxpy(mv_.data(), m_, K_.data(), K_.outerStride(), ws_row_.data(), lam_.data(), k_);
+    double best = 0.0;
+    int count = 0;  // cand_row_/cand_score_ hold the best ones, descending
+    for (int i = 0; i < m_; ++i) {
+      if (ws_pos_[i] >= 0) continue;
+      const double up = mv_(i) - bu_(i);
+      const double lo = bl_(i) - mv_(i);
+      double score;
+      int side;
+      if (up > tol_(i)) {
+        score = up * inv_mnorm_(i);
+        side = 1;
+      } else if (lo > tol_(i)) {
+        score = lo * inv_mnorm_(i);
+        side = -1;
+      } else {
+        continue;
+      }
+      if (score > best) {
+        best = score;
+        *target = i;
+        *sigma = side;
+      }
+      // Insertion into the sorted list of the kCandidates + 1 best.
+      int pos = count < kCandidates + 1 ? count++ : kCandidates + 1;
+      if (pos == kCandidates + 1) {
+        if (!(score > cand_score_[kCandidates])) continue;
+        pos = kCandidates;
+      }
+      while (pos > 0 && cand_score_[pos - 1] < score) {
+        cand_score_[pos] = cand_score_[pos - 1];
+        cand_row_[pos] = cand_row_[pos - 1];
+        --pos;
+      }
+      cand_score_[pos] = score;
+      cand_row_[pos] = i;
+    }
+    // Entry 0 is the target itself (same score, first index on ties).
+    cand_count_ = count > 0 ? count - 1 : 0;
+    for (int c = 0; c < cand_count_; ++c) cand_row_[c] = cand_row_[c + 1];
+  }
+
   double Bound(int p) const {
     const int r = ws_row_[p];
     if (eq_[r]) return bu_(r);
@@ -407,6 +576,7 @@ class DualActiveSetCore {
   void Append(int j, int side) noexcept {
     for (int c = 0; c < k_; ++c) L_(k_, c) = y_(c);
     L_(k_, k_) = std::sqrt(d_);
+    inv_diag_(k_) = 1.0 / L_(k_, k_);
     ws_row_[k_] = j;
     ws_side_[k_] = side;
     ws_pos_[j] = k_;
@@ -435,12 +605,9 @@ class DualActiveSetCore {
       const double c = r / lii;
       const double s = tmp_(a) / lii;
       L_(i, i) = r;
-      for (int b = a + 1; b < pcount; ++b) {
-        const int jr = q + b;
-        L_(jr, i) = (L_(jr, i) + s * tmp_(b)) / c;
-        tmp_(b) = c * tmp_(b) - s * L_(jr, i);
-      }
+      RotateColumn(&L_(i + 1, i), tmp_.data() + a + 1, pcount - a - 1, c, s);
     }
+    for (int i = q; i + 1 < k_; ++i) inv_diag_(i) = 1.0 / L_(i, i);
     ws_pos_[ws_row_[q]] = -1;
     for (int p = q; p + 1 < k_; ++p) {
       ws_row_[p] = ws_row_[p + 1];
@@ -458,10 +625,14 @@ class DualActiveSetCore {
   }
 
   // L x = b in place.
-  void ForwardSolve(double* x) const noexcept { LowerSolve(L_.data(), L_.outerStride(), k_, x); }
+  void ForwardSolve(double* x) const noexcept {
+    LowerSolve(L_.data(), L_.outerStride(), inv_diag_.data(), k_, x);
+  }
 
   // L' x = b in place.
-  void BackwardSolve(double* x) const noexcept { UpperSolve(L_.data(), L_.outerStride(), k_, x); }
+  void BackwardSolve(double* x) const noexcept {
+    UpperSolve(L_.data(), L_.outerStride(), inv_diag_.data(), k_, x);
+  }
 
   // lambda_W = -(M_W M_W')^{-1} b_W.
   void FreshMultipliers() noexcept {
@@ -540,8 +711,10 @@ class DualActiveSetCore {
   Eigen::MatrixXd Hinv_;    // H^{-1}
   Eigen::MatrixXd HinvAt_;  // n x m, column i = H^{-1} a_i' / |a_i|
   Eigen::MatrixXd K_;    // m x m Gram matrix Mt' Mt
+  Eigen::VectorXd inv_mnorm_;  // 1 / sqrt(K_ii)
   Eigen::VectorXd row_norm_, inv_norm_;
   Eigen::MatrixXd L_;    // Cholesky factor of K(W, W), lower, k x k used
+  Eigen::VectorXd inv_diag_;  // 1 / L_(p, p)
   Eigen::VectorXd zu_, z_, lam_, alpha_, y_, tmp_;
   Eigen::MatrixXd At_;   // n x m, column i = a_i' / |a_i|
   std::vector<int> unit_col_;      // j when row i is +-e_j (after scaling), else -1
@@ -560,6 +733,11 @@ class DualActiveSetCore {
   int pend_count_ = 0;
   bool have_pending_ = false;
   int k_ = 0;
+  // Runners-up of the last full pricing (PriceAll), re-priced by PickCandidate.
+  static constexpr int kCandidates = 8;
+  int cand_row_[kCandidates + 1];
+  double cand_score_[kCandidates + 1];
+  int cand_count_ = 0;
 };
 
 }  // namespace internal

@@ -13,7 +13,13 @@
 /// Ahat = diag(1/|a_i|) A (rows scaled by their Euclidean norm). The dual
 /// active-set method (Goldfarb & Idnani 1983) keeps a linearly independent
 /// working set W with dual-feasible signed multipliers lambda_W, adds the
-/// most violated constraint (row-scaled violation) and drops blocking ones.
+/// most violated constraint and drops blocking ones. "Most violated" is the
+/// distance of v to the row's hyperplane, violation / |m_i| (|m_i|^2 = K_ii):
+/// on the N = 100 paper QPs this needs ~20 % fewer changes than the
+/// row-scaled violation. A full pricing pass costs O(m k); it keeps the next
+/// 8 violated rows, and the following additions re-price only those (O(k)
+/// each) until none is violated, so most additions skip the O(m k) pass.
+/// Optimality is declared by a full pass only.
 /// Setup() forms H^{-1} Ahat' and the Gram matrix K = Ahat H^{-1} Ahat'
 /// (= M M') once; Solve() works on K and keeps the Cholesky factor of
 /// K(W, W), appending a row on addition and doing a rank-one update on
