@@ -138,52 +138,46 @@ EMPC_QP_CLONES void LowerSolve(const double* L, long ld, const double* inv_diag,
   }
 }
 
-// L' x = b in place. Blocks of four rows from the bottom: four dot products
-// of L's columns with the solved tail of x in one sweep, then the 4 x 4
-// triangle.
+// L' x = b in place. Blocks of eight rows from the bottom: eight dot
+// products of L's columns with the solved tail of x in one sweep (eight
+// independent accumulator chains), then the 8 x 8 triangle.
 EMPC_QP_CLONES void UpperSolve(const double* L, long ld, const double* inv_diag, int k,
                                 double* x) noexcept {
+  constexpr int kB = 8;
   int p = k - 1;
-  for (; p >= 0 && ((p + 1) & 3) != 0; --p) {  // k mod 4 rows at the bottom
+  for (; p >= 0 && ((p + 1) % kB) != 0; --p) {  // k mod 8 rows at the bottom
     const double* col = L + p * ld;
     double r = x[p];
     for (int i = p + 1; i < k; ++i) r -= col[i] * x[i];
     x[p] = r * inv_diag[p];
   }
-  for (; p >= 3; p -= 4) {
-    const int p0 = p - 3;
-    const double* c0 = L + p0 * ld;
-    const double* c1 = c0 + ld;
-    const double* c2 = c1 + ld;
-    const double* c3 = c2 + ld;
-    V4 s0 = {0, 0, 0, 0}, s1 = s0, s2 = s0, s3 = s0;
-    int i = p0 + 4;
+  for (; p >= kB - 1; p -= kB) {
+    const int p0 = p - (kB - 1);
+    const double* c[kB];
+    for (int r = 0; r < kB; ++r) c[r] = L + (p0 + r) * ld;
+    V4 acc[kB];
+    for (int r = 0; r < kB; ++r) acc[r] = V4{0, 0, 0, 0};
+    int i = p0 + kB;
     for (; i + 4 <= k; i += 4) {
       const V4 xv = EMPC_LD4(x + i);
-      s0 += EMPC_LD4(c0 + i) * xv;
-      s1 += EMPC_LD4(c1 + i) * xv;
-      s2 += EMPC_LD4(c2 + i) * xv;
-      s3 += EMPC_LD4(c3 + i) * xv;
+      for (int r = 0; r < kB; ++r) acc[r] += EMPC_LD4(c[r] + i) * xv;
     }
-    double t0 = (s0[0] + s0[2]) + (s0[1] + s0[3]);
-    double t1 = (s1[0] + s1[2]) + (s1[1] + s1[3]);
-    double t2 = (s2[0] + s2[2]) + (s2[1] + s2[3]);
-    double t3 = (s3[0] + s3[2]) + (s3[1] + s3[3]);
-    for (; i < k; ++i) {
-      t0 += c0[i] * x[i];
-      t1 += c1[i] * x[i];
-      t2 += c2[i] * x[i];
-      t3 += c3[i] * x[i];
+    double t[kB];
+    for (int r = 0; r < kB; ++r) t[r] = (acc[r][0] + acc[r][2]) + (acc[r][1] + acc[r][3]);
+    for (; i < k; ++i)
+      for (int r = 0; r < kB; ++r) t[r] += c[r][i] * x[i];
+    // The triangle, bottom up, in registers (storing each x_r and loading
+    // it back as part of a vector would stall on store forwarding):
+    // x_r = (x_r - t_r - sum_{q > r} L(p0+q, p0+r) x_q) / L_rr.
+    double xs[kB];
+#pragma GCC unroll 8
+    for (int r = kB - 1; r >= 0; --r) {
+      double v = x[p0 + r] - t[r];
+#pragma GCC unroll 8
+      for (int q = r + 1; q < kB; ++q) v -= c[r][p0 + q] * xs[q];
+      xs[r] = v * inv_diag[p0 + r];
     }
-    const double x3 = (x[p0 + 3] - t3) * inv_diag[p0 + 3];
-    const double x2 = (x[p0 + 2] - t2 - c2[p0 + 3] * x3) * inv_diag[p0 + 2];
-    const double x1 = (x[p0 + 1] - t1 - c1[p0 + 2] * x2 - c1[p0 + 3] * x3) * inv_diag[p0 + 1];
-    const double x0 =
-        (x[p0] - t0 - c0[p0 + 1] * x1 - c0[p0 + 2] * x2 - c0[p0 + 3] * x3) * inv_diag[p0];
-    x[p0] = x0;
-    x[p0 + 1] = x1;
-    x[p0 + 2] = x2;
-    x[p0 + 3] = x3;
+    for (int r = 0; r < kB; ++r) x[p0 + r] = xs[r];
   }
 }
 
