@@ -4,12 +4,19 @@
 // as the scalar reference Locate does, also in the AVX2 clone.
 #include "empc/online/point_location.h"
 
+#include <algorithm>
 #include <limits>
 
 namespace empc::online {
 namespace {
 
 constexpr int kLanes = 4;
+// Rows per candidate in a leaf's screen (its first stored rows).
+constexpr int kScreenRows = 1;
+// Candidates screened per batch after the first group (stack buffer).
+constexpr int kBatch = 256;
+// Full tests run this many candidates behind the prefetch of their rows.
+constexpr int kPrefetchAhead = 4;
 constexpr std::int32_t kPadRow = std::numeric_limits<std::int32_t>::min();
 
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
@@ -43,6 +50,32 @@ EMPC_LOC_CLONES int TestBlocks(const double* blk, int count, int p, int stride,
     if (v[0] > tol || v[1] > tol || v[2] > tol || v[3] > tol) return -(b + 1);
   }
   return count;
+}
+
+// Screens candidates [from, to) (from a multiple of four, to <= count):
+// writes those whose screen rows all hold to out, in order, and returns how
+// many. Per group of four candidates the screen has kScreenRows blocks (row
+// k of the four candidates side by side).
+EMPC_LOC_CLONES int ScreenCandidates(const double* screen, int from, int to, int p, int stride,
+                                     const double* theta, double tol, int* out) noexcept {
+  int n = 0;
+  const double* blk = screen + static_cast<std::size_t>(from / kLanes) * kScreenRows * stride;
+  for (int c0 = from; c0 < to; c0 += kLanes, blk += kScreenRows * stride) {
+    V4 v;
+    EMPC_BLOCK_VALUES(blk, p, theta, v);
+    bool pass[kLanes];
+    bool any = false;
+    for (int l = 0; l < kLanes; ++l) any |= pass[l] = v[l] <= tol;
+    for (int k = 1; k < kScreenRows && any; ++k) {
+      EMPC_BLOCK_VALUES(blk + k * stride, p, theta, v);
+      any = false;
+      for (int l = 0; l < kLanes; ++l) any |= pass[l] = pass[l] && v[l] <= tol;
+    }
+    if (!any) continue;
+    for (int l = 0; l < kLanes && c0 + l < to; ++l)
+      if (pass[l]) out[n++] = c0 + l;
+  }
+  return n;
 }
 
 // Largest row value over the blocks and its position (first of ties).
@@ -203,6 +236,38 @@ void RegionLocator::Setup(const regions::Table& t) {
       blocks_[b * stride_ + kLanes * p_ + k % kLanes] = std::numeric_limits<double>::infinity();
     }
   }
+  // Leaf screens: per group of four candidates, kScreenRows blocks; lane l
+  // of block k holds row k (stored order) of candidate 4 g + l. A region
+  // with fewer rows is padded with 0' theta <= inf (always holds); lanes
+  // past the last candidate are never read.
+  const std::int32_t F = t.num_leaves();
+  screen_begin_.assign(static_cast<std::size_t>(F) + 1, 0);
+  for (std::int32_t f = 0; f < F; ++f) {
+    const std::int32_t count = t.leaf_begin[f + 1] - t.leaf_begin[f];
+    screen_begin_[f + 1] = screen_begin_[f] + kScreenRows * ((count + kLanes - 1) / kLanes);
+  }
+  screens_.assign(static_cast<std::size_t>(screen_begin_[F]) * stride_, 0.0);
+  for (std::int32_t f = 0; f < F; ++f) {
+    for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
+      const std::int32_t k = c - t.leaf_begin[f];
+      const std::int32_t r = t.leaf_region[c];
+      const std::int32_t rows = t.region_begin[r + 1] - t.region_begin[r];
+      const int lane = k % kLanes;
+      for (int row = 0; row < kScreenRows; ++row) {
+        double* dst = &screens_[(static_cast<std::size_t>(screen_begin_[f]) +
+                                 static_cast<std::size_t>(k / kLanes) * kScreenRows + row) *
+                                stride_];
+        if (row >= rows) {
+          dst[kLanes * p_ + lane] = std::numeric_limits<double>::infinity();
+          continue;
+        }
+        // Row `row` of r sits in lane row % 4 of block row / 4 of its rows.
+        const double* src =
+            &blocks_[(static_cast<std::size_t>(block_begin_[r]) + row / kLanes) * stride_];
+        for (int i = 0; i <= p_; ++i) dst[kLanes * i + lane] = src[kLanes * i + row % kLanes];
+      }
+    }
+  }
 }
 
 LocateResult RegionLocator::Locate(const double* theta) const noexcept {
@@ -212,17 +277,41 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   if (!InDomain(t, theta)) return res;
   res.leaf = DescendTree(t, theta, &res.nodes_visited);
   const double tol = t.membership_tolerance;
-  for (std::int32_t c = t.leaf_begin[res.leaf]; c < t.leaf_begin[res.leaf + 1]; ++c) {
-    const std::int32_t r = t.leaf_region[c];
-    const int count = block_begin_[r + 1] - block_begin_[r];
-    const int tested = TestBlocks(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
-                                  count, p_, stride_, theta, tol);
-    res.halfspace_tests += kLanes * (tested >= 0 ? tested : -tested);
-    if (tested >= 0) {
-      res.region = r;
-      res.law = t.region_law[r];
-      return res;
+  // The leaf's screen (the first rows of every candidate, streamed) rejects
+  // the candidates whose screen rows fail, as the reference does at one of
+  // those rows; the others get the full test of their rows, in leaf order.
+  // The first group of four is screened alone (a hit is usually there),
+  // then batches of kBatch, whose survivors are tested with their rows
+  // prefetched a few candidates ahead (they are scattered over the packed
+  // copy, so the tests would otherwise wait on memory one by one).
+  const std::int32_t first = t.leaf_begin[res.leaf];
+  const int count = t.leaf_begin[res.leaf + 1] - first;
+  const double* screen = &screens_[static_cast<std::size_t>(screen_begin_[res.leaf]) * stride_];
+  int passed[kBatch];
+  for (int from = 0; from < count;) {
+    const int to = std::min(count, from == 0 ? kLanes : from + kBatch);
+    const int n = ScreenCandidates(screen, from, to, p_, stride_, theta, tol, passed);
+    res.halfspace_tests += kLanes * kScreenRows * ((to - from + kLanes - 1) / kLanes);
+    for (int k = 0; k < n; ++k) {
+      if (k + kPrefetchAhead < n) {
+        const std::int32_t ahead = t.leaf_region[first + passed[k + kPrefetchAhead]];
+        const char* rows =
+            reinterpret_cast<const char*>(&blocks_[static_cast<std::size_t>(block_begin_[ahead]) * stride_]);
+        const int bytes = std::min(2, block_begin_[ahead + 1] - block_begin_[ahead]) * stride_ *
+                          static_cast<int>(sizeof(double));
+        for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
+      }
+      const std::int32_t r = t.leaf_region[first + passed[k]];
+      const int tested = TestBlocks(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
+                                    block_begin_[r + 1] - block_begin_[r], p_, stride_, theta, tol);
+      res.halfspace_tests += kLanes * (tested >= 0 ? tested : -tested);
+      if (tested >= 0) {
+        res.region = r;
+        res.law = t.region_law[r];
+        return res;
+      }
     }
+    from = to;
   }
   return res;
 }
@@ -247,7 +336,8 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
 }
 
 std::size_t RegionLocator::bytes() const {
-  return blocks_.size() * sizeof(double) + (block_begin_.size() + row_index_.size()) * sizeof(std::int32_t);
+  return (blocks_.size() + screens_.size()) * sizeof(double) +
+         (block_begin_.size() + row_index_.size() + screen_begin_.size()) * sizeof(std::int32_t);
 }
 
 }  // namespace empc::online

@@ -15,6 +15,15 @@
 ///   block b: v = sum_i A_b[:, i] theta_i - c_b   (4 rows at once),
 ///   region r holds theta  <=>  every v <= membership_tolerance.
 ///
+/// Per leaf it also keeps a screen: the first stored row of every candidate
+/// (the builder puts the row that rejects most often first), four
+/// candidates per block, contiguous. Locate streams through it and gives the
+/// full test only to the candidates whose first row holds, with their rows
+/// prefetched a few candidates ahead: a leaf of thousands of candidates
+/// costs one sequential pass plus the survivors, instead of thousands of
+/// scattered region visits (the reference rejects the screened-out
+/// candidates at that same row, so the answer does not change).
+///
 /// Same answer as online::Locate, bit for bit: the same tree, the same leaf
 /// order, the same row order, and the same arithmetic per row (the sum over
 /// i in index order, products and sums rounded separately: the kernel is
@@ -97,6 +106,8 @@ class RegionLocator {
   std::vector<std::int32_t> block_begin_;  // R + 1, in blocks
   std::vector<double> blocks_;             // blocks x stride_
   std::vector<std::int32_t> row_index_;    // blocks x 4 signed indices (padding: kPadRow)
+  std::vector<std::int32_t> screen_begin_;  // leaves + 1, in blocks
+  std::vector<double> screens_;             // per leaf: its candidates' first rows, 4 per block
 };
 
 }  // namespace empc::online
