@@ -103,7 +103,7 @@ ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorX
     last_ = locator_.Locate(theta_.data());
     // A miss goes to the QP: warm-start it from the nearest leaf candidate.
     if (last_.region < 0)
-      last_.nearest = NearestCandidate(*table_, last_.leaf, theta_.data(), &last_.halfspace_tests);
+      last_.nearest = locator_.Nearest(last_.leaf, theta_.data(), &last_.halfspace_tests);
   }
   if (last_.region >= 0) {
     EvaluateLaw(*table_, last_.law, theta_.data(), law_out_.data());

@@ -78,6 +78,34 @@ EMPC_LOC_CLONES int ScreenCandidates(const double* screen, int from, int to, int
   return n;
 }
 
+// Screen row values of candidates [from, to) (from a multiple of four):
+// out[c - from] = value of row 0 of candidate c.
+EMPC_LOC_CLONES void ScreenValues(const double* screen, int from, int to, int p, int stride,
+                                  const double* theta, double* out) noexcept {
+  const double* blk = screen + static_cast<std::size_t>(from / kLanes) * kScreenRows * stride;
+  for (int c0 = from; c0 < to; c0 += kLanes, blk += kScreenRows * stride) {
+    V4 v;
+    EMPC_BLOCK_VALUES(blk, p, theta, v);
+    for (int l = 0; l < kLanes && c0 + l < to; ++l) out[c0 + l - from] = v[l];
+  }
+}
+
+// Largest row value over the blocks while it stays below `bound`; once it
+// does not, returns what it has (>= bound) without reading the rest.
+EMPC_LOC_CLONES double MaxValueBelow(const double* blk, int count, int p, int stride,
+                                     const double* theta, double bound) noexcept {
+  double best = -std::numeric_limits<double>::infinity();
+  for (int b = 0; b < count; ++b, blk += stride) {
+    V4 v;
+    EMPC_BLOCK_VALUES(blk, p, theta, v);
+    const double m01 = v[0] > v[1] ? v[0] : v[1], m23 = v[2] > v[3] ? v[2] : v[3];
+    const double m = m01 > m23 ? m01 : m23;
+    if (m > best) best = m;
+    if (!(best < bound)) return best;
+  }
+  return best;
+}
+
 // Largest row value over the blocks and its position (first of ties).
 EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
                                 const double* theta, int* where) noexcept {
@@ -314,6 +342,53 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
     from = to;
   }
   return res;
+}
+
+std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
+                                    int* tests) const noexcept {
+  if (!table_ || leaf < 0 || leaf >= table_->num_leaves()) return -1;
+  const regions::Table& t = *table_;
+  // As online::NearestCandidate: the smallest largest violation, first in
+  // leaf order on ties. A candidate's largest violation is at least its
+  // screen row's value, so one at or above the best so far cannot win and
+  // its rows are not read; for the others the maximum over their rows stops
+  // once it reaches the best (the reference drops candidates the same way),
+  // with the rows of the next few prefetched. (Evaluating the candidates
+  // with the smallest screen values first, for an early tight bound, was
+  // slower: the screen row is rarely a region's most violated one.)
+  const std::int32_t first = t.leaf_begin[leaf];
+  const int count = t.leaf_begin[leaf + 1] - first;
+  const double* screen = &screens_[static_cast<std::size_t>(screen_begin_[leaf]) * stride_];
+  std::int32_t nearest = -1;
+  double best = std::numeric_limits<double>::infinity();
+  double row0[kBatch];
+  for (int from = 0; from < count; from += kBatch) {
+    const int to = std::min(count, from + kBatch);
+    ScreenValues(screen, from, to, p_, stride_, theta, row0);
+    if (tests) *tests += kLanes * kScreenRows * ((to - from + kLanes - 1) / kLanes);
+    int ahead = from;  // next candidate whose rows get prefetched
+    for (int c = from; c < to; ++c) {
+      if (!(row0[c - from] < best)) continue;
+      for (int seen = 0; ahead < to && seen < kPrefetchAhead; ++ahead) {
+        if (ahead <= c || !(row0[ahead - from] < best)) continue;
+        const double* rows =
+            &blocks_[static_cast<std::size_t>(block_begin_[t.leaf_region[first + ahead]]) * stride_];
+        __builtin_prefetch(rows);
+        __builtin_prefetch(rows + 8);
+        ++seen;
+      }
+      const std::int32_t r = t.leaf_region[first + c];
+      const double worst =
+          MaxValueBelow(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
+                        block_begin_[r + 1] - block_begin_[r], p_, stride_, theta, best);
+      if (tests) *tests += kLanes * (block_begin_[r + 1] - block_begin_[r]);
+      if (worst < best) {
+        best = worst;
+        nearest = r;
+      }
+    }
+  }
+  return nearest;
 }
 
 bool RegionLocator::Contains(std::int32_t r, const double* theta) const noexcept {

@@ -69,7 +69,7 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
   loc.Setup(t);
   std::mt19937_64 rng(seed);
   Eigen::VectorXd th(t.parameter_dim);
-  long boundary = 0, boundary_inside = 0;
+  long boundary = 0, boundary_inside = 0, misses = 0;
   for (int k = 0; k < points; ++k) {
     for (int i = 0; i < t.parameter_dim; ++i)
       th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
@@ -77,7 +77,16 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     online::LocateResult b = loc.Locate(th.data());
     ASSERT_EQ(a.region, b.region);
     ASSERT_EQ(a.leaf, b.leaf);
-    if (a.region < 0) continue;
+    if (a.region < 0) {
+      // A miss: the fallback's warm start, packed vs stored.
+      if (a.leaf >= 0) {
+        ASSERT_EQ(online::NearestCandidate(t, a.leaf, th.data(), nullptr),
+                  loc.Nearest(a.leaf, th.data(), nullptr))
+            << "point " << k;
+        ++misses;
+      }
+      continue;
+    }
     // Move theta onto a facet of its region at distance ~tol outside it.
     const std::int32_t r = a.region;
     const std::int32_t j = t.region_begin[r] + static_cast<std::int32_t>(
@@ -100,8 +109,9 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(ra, rb);
     ASSERT_EQ(online::InRegion(t, r, th.data()), loc.Contains(r, th.data()));
   }
-  std::printf("packed locator: %d random points, %ld facet points (%ld still inside their region): "
-              "identical to the reference\n", points, boundary, boundary_inside);
+  std::printf("packed locator: %d random points (%ld misses, nearest region compared), %ld facet "
+              "points (%ld still inside their region): identical to the reference\n",
+              points, misses, boundary, boundary_inside);
   EXPECT_GT(boundary, points / 10);
   // Both sides of the tolerance were exercised.
   EXPECT_GT(boundary_inside, 0);
@@ -194,6 +204,8 @@ TEST(ExplicitEquivalence, BudgetedTableFallsBackExactlyWhereNotCovered) {
   EXPECT_GT(fallbacks, 0);
   std::printf("budgeted table: %ld hits, %ld fallbacks, max |u_explicit - u_online| = %.2e\n", hits,
               fallbacks, worst);
+  // Mostly misses here: the packed lookup and nearest region vs the stored ones.
+  ExpectPackedLocatorMatches(t, 20000, 11);
 }
 
 // Closed loop: explicit and online control give the same trajectory.

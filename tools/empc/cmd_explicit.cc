@@ -453,7 +453,7 @@ int RunBench(const Argv& argv) {
   }
   online::ParametricQpSolver online_qp;
   SetupTableQp(t, true, online_qp);
-  std::vector<double> te, tq, tr, te_hit, te_miss, nodes, tests, iters;
+  std::vector<double> te, tq, tr, te_hit, te_miss, tn, tnr, nodes, tests, iters;
   long hits = 0, agree = 0, compared = 0, disagreements = 0;
   double worst_diff = 0;
   Eigen::VectorXd law(t.law_dim);
@@ -478,6 +478,24 @@ int RunBench(const Argv& argv) {
     }
     tr.push_back(best_r);
     disagreements += ref.region != loc.region || ref.leaf != loc.leaf;
+    // On a miss the controller also looks for the nearest candidate (the
+    // fallback QP's warm start): packed and as stored.
+    if (loc.region < 0 && loc.leaf >= 0) {
+      double best_n = 1e300, best_nr = 1e300;
+      std::int32_t near = -1, near_ref = -1;
+      for (int r = 0; r < repeat; ++r) {
+        const auto a0 = Clock::now();
+        near = locator.Nearest(loc.leaf, th.data(), nullptr);
+        const auto a1 = Clock::now();
+        near_ref = online::NearestCandidate(t, loc.leaf, th.data(), nullptr);
+        const auto a2 = Clock::now();
+        best_n = std::min(best_n, Us(a0, a1));
+        best_nr = std::min(best_nr, Us(a1, a2));
+      }
+      tn.push_back(best_n);
+      tnr.push_back(best_nr);
+      disagreements += near != near_ref;
+    }
     // Online QP, warm-started along the point sequence as in closed loop.
     std::vector<int> rows(online_qp.qp().working_set_size());
     std::vector<signed char> sides(rows.size());
@@ -529,6 +547,8 @@ int RunBench(const Argv& argv) {
             {"reference_locate_us", {{"median", sr.median}, {"p99", sr.p99}, {"max", sr.max}}},
             {"explicit_hits_us", stats_json(te_hit)},
             {"explicit_misses_us", stats_json(te_miss)},
+            {"nearest_us", stats_json(tn)},
+            {"reference_nearest_us", stats_json(tnr)},
             {"locator_disagreements", disagreements},
             {"speedup", {{"median", se.median > 0 ? sq.median / se.median : 0.0},
                          {"max", se.max > 0 ? sq.max / se.max : 0.0}}},
@@ -564,12 +584,18 @@ int RunBench(const Argv& argv) {
       std::printf("    %s (%zu points): median %.3f us, p99 %.3f us, max %.3f us\n", name, v->size(),
                   st.median, st.p99, st.max);
     }
+    if (!tn.empty()) {
+      const auto a = offline::ComputeStats(tn), b = offline::ComputeStats(tnr);
+      std::printf("    nearest candidate on a miss (the fallback's warm start): median %.3f us, "
+                  "max %.3f us (as stored: %.3f / %.3f us)\n",
+                  a.median, a.max, b.median, b.max);
+    }
     std::printf("  online QP: median %.3f us, p99 %.3f us, max %.3f us (iterations median %.0f, max %.0f)\n",
                 sq.median, sq.p99, sq.max, si.median, si.max);
     std::printf("  speed-up: %.1fx median, %.1fx worst; explicit vs QP on hits: max |du0 diff| %.2e\n",
                 se.median > 0 ? sq.median / se.median : 0, se.max > 0 ? sq.max / se.max : 0, worst_diff);
     std::printf("  lookup on the table as stored: median %.3f us, p99 %.3f us, max %.3f us; "
-                "disagreements with the packed lookup: %ld\n",
+                "disagreements with the packed lookup (region, leaf, nearest): %ld\n",
                 sr.median, sr.p99, sr.max, disagreements);
     std::printf("  table: %d regions, %zu bytes, loaded in %.0f us; packed copy %zu bytes in %.0f us\n",
                 t.num_regions(), t.PayloadBytes(), load_us, locator.bytes(), pack_us);

@@ -89,6 +89,10 @@ class RegionLocator {
   /// As online::Locate(table, theta) (nearest is not filled).
   LocateResult Locate(const double* theta) const noexcept;
 
+  /// As online::NearestCandidate(table, leaf, theta, tests) (same region;
+  /// *tests counts the packed rows read, padding included).
+  std::int32_t Nearest(std::int32_t leaf, const double* theta, int* tests) const noexcept;
+
   /// All rows of region r hold at theta, and theta is in the domain.
   bool Contains(std::int32_t r, const double* theta) const noexcept;
 
