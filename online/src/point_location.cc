@@ -289,7 +289,7 @@ void RegionLocator::Setup(const regions::Table& t) {
           dst[kLanes * p_ + lane] = std::numeric_limits<double>::infinity();
           continue;
         }
-        // Row `row` of r sits in lane row % 4 of block row / 4 of its rows.
+        // Row `row` of r sits in lane row % kLanes of its block row / kLanes.
         const double* src =
             &blocks_[(static_cast<std::size_t>(block_begin_[r]) + row / kLanes) * stride_];
         for (int i = 0; i <= p_; ++i) dst[kLanes * i + lane] = src[kLanes * i + row % kLanes];
@@ -366,16 +366,15 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
     const int to = std::min(count, from + kBatch);
     ScreenValues(screen, from, to, p_, stride_, theta, row0);
     if (tests) *tests += kLanes * kScreenRows * ((to - from + kLanes - 1) / kLanes);
-    int ahead = from;  // next candidate whose rows get prefetched
+    int ahead = from;  // candidates before it had their rows prefetched (or were skipped)
     for (int c = from; c < to; ++c) {
       if (!(row0[c - from] < best)) continue;
-      for (int seen = 0; ahead < to && seen < kPrefetchAhead; ++ahead) {
-        if (ahead <= c || !(row0[ahead - from] < best)) continue;
+      for (ahead = std::max(ahead, c + 1); ahead < to && ahead <= c + kPrefetchAhead; ++ahead) {
+        if (!(row0[ahead - from] < best)) continue;
         const double* rows =
             &blocks_[static_cast<std::size_t>(block_begin_[t.leaf_region[first + ahead]]) * stride_];
         __builtin_prefetch(rows);
         __builtin_prefetch(rows + 8);
-        ++seen;
       }
       const std::int32_t r = t.leaf_region[first + c];
       const double worst =
