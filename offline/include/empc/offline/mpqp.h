@@ -134,8 +134,10 @@ struct MpqpSummary {
   long infeasible_steps = 0;         ///< steps that left the feasible set
   long unresolved_steps = 0;         ///< facets whose neighbour was never found (holes possible)
   /// The frontier ran empty (no budget stopped the run). complete also needs
-  /// unresolved_steps == 0; an exhausted run with unresolved steps usually
-  /// misses only slivers thinner than min_radius (docs/mpqp.md).
+  /// unresolved_steps == 0. An exhausted run with unresolved steps misses
+  /// slivers thinner than min_radius, and either kind of run can miss a
+  /// small region reachable only across facets shared with other regions
+  /// (docs/mpqp.md, "Known weaknesses").
   bool exhausted = false;
   long facets = 0;                   ///< non-domain facets stepped across
   long lp_redundant = 0;             ///< redundancy LPs that proved a row redundant
