@@ -469,6 +469,7 @@ struct Job {
   int task = 0;
   std::vector<int> W;
   Key key;
+  bool natural = false;  // the facet's natural neighbour set, not the QP's
 };
 
 }  // namespace
@@ -639,6 +640,38 @@ MpqpSolution SolveMpqpWith(const MpqpProblem& problem, const MpqpOptions& option
         continue;
       }
       Key key = MakeKey(qpW[i], S.m);
+      // The facet's natural neighbour: the parent's set with the entering
+      // row added (primal facet) or the leaving one removed (dual facet).
+      // Where the partition is degenerate, a facet can border several
+      // regions and the step point reaches only one of them; when the QP
+      // there returns another set, the natural one is built too (from the
+      // same point), so a region on the far side is not missed just because
+      // the step point lies in its neighbour.
+      if (t.parent >= 0 && t.step.row >= 0) {
+        const RegionS& P = regions[t.parent];
+        const int kd = P.kind[t.step.row];
+        std::vector<int> Wn = P.W;
+        bool valid = false;
+        if (kd >= 0 && !std::binary_search(Wn.begin(), Wn.end(), kd)) {
+          Wn.insert(std::lower_bound(Wn.begin(), Wn.end(), kd), kd);
+          valid = true;
+        } else if (kd < 0 && kd != kDomainFacet && -1 - kd < static_cast<int>(Wn.size())) {
+          Wn.erase(Wn.begin() + (-1 - kd));
+          valid = true;
+        }
+        if (valid && Wn != qpW[i]) {
+          Key nk = MakeKey(Wn, S.m);
+          if (!lowdim.count(nk) && visited.insert(nk).second) {
+            level_visited.push_back(nk);
+            Job j;
+            j.task = static_cast<int>(i);
+            j.W = std::move(Wn);
+            j.key = std::move(nk);
+            j.natural = true;
+            jobs.push_back(std::move(j));
+          }
+        }
+      }
       if (t.parent >= 0 && qpW[i] == regions[t.parent].W) {
         make_retry(t, &next);  // the step did not leave the region
         continue;
@@ -674,10 +707,12 @@ MpqpSolution SolveMpqpWith(const MpqpProblem& problem, const MpqpOptions& option
       const Task& t = tasks[j.task];
       if (!res.ok) {
         if (lowdim.insert(j.key).second) level_lowdim.push_back(j.key);
+        if (j.natural) continue;  // no region there: the QP's set decides the step
         ++sum.lower_dimensional;
         make_retry(t, &next);
         continue;
       }
+      if (j.natural) ++sum.natural_neighbours;
       if (res.reduced) {
         Key fk = MakeKey(res.final_W, S.m);
         if (!visited.insert(fk).second) continue;

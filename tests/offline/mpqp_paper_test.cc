@@ -72,7 +72,10 @@ TEST_P(MpqpPaperN5, FullPartitionMatchesTheOnlineQp) {
   const auto st = testing::RunOracle(pc.problem, sol.regions, 100000, 11, 2000);
   std::cout << "  oracle: feasible " << st.feasible << " infeasible " << st.infeasible << " holes "
             << st.holes << " overlaps " << st.overlaps << " max err " << st.max_error << "\n";
-  EXPECT_LE(st.holes, st.points / 10000);  // slivers only (<= 0.01 %)
+  // No sampled feasible point outside every region (before the natural
+  // neighbour sets of degenerate facets were built, case 3 had one: a small
+  // region reachable only across facets shared with other regions).
+  EXPECT_EQ(st.holes, 0);
   EXPECT_EQ(st.overlaps, 0);
   EXPECT_EQ(st.wrong_law, 0) << st.max_error;
   EXPECT_EQ(st.infeasible_in_region, 0);

@@ -135,15 +135,20 @@ struct MpqpSummary {
   long unresolved_steps = 0;         ///< facets whose neighbour was never found (holes possible)
   /// The frontier ran empty (no budget stopped the run). complete also needs
   /// unresolved_steps == 0. An exhausted run with unresolved steps misses
-  /// slivers thinner than min_radius, and either kind of run can miss a
-  /// small region reachable only across facets shared with other regions
-  /// (docs/mpqp.md, "Known weaknesses").
+  /// slivers thinner than min_radius. Neither is a proof of coverage: a
+  /// region reachable only across facets shared with other regions is found
+  /// through the facets' natural neighbour sets, which covers the cases seen
+  /// so far (docs/mpqp.md, "Known weaknesses").
   bool exhausted = false;
   long facets = 0;                   ///< non-domain facets stepped across
   long lp_redundant = 0;             ///< redundancy LPs that proved a row redundant
   long ray_facets = 0;               ///< facets identified by ray shooting (no LP)
   long facet_centres = 0;            ///< facets re-centred (facet Chebyshev LP) after a failed step
   long thin_facets = 0;              ///< facets with (p-1)-radius below min_radius (not stepped)
+  /// Regions found by building a facet's natural neighbour set (parent set
+  /// plus the entering row / minus the leaving one) where the step's QP
+  /// returned another set (degenerate facets shared by several regions).
+  long natural_neighbours = 0;
 };
 
 struct MpqpSolution {
