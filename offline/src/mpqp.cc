@@ -706,8 +706,14 @@ MpqpSolution SolveMpqpWith(const MpqpProblem& problem, const MpqpOptions& option
       if (!res.done) break;
       const Task& t = tasks[j.task];
       if (!res.ok) {
+        if (j.natural) {
+          // No region for the natural set from here: unclaim it (not marked
+          // lower dimensional: a QP may still find the set where it is
+          // optimal, and the degenerate reduction from that point may work).
+          visited.erase(j.key);
+          continue;
+        }
         if (lowdim.insert(j.key).second) level_lowdim.push_back(j.key);
-        if (j.natural) continue;  // no region there: the QP's set decides the step
         ++sum.lower_dimensional;
         make_retry(t, &next);
         continue;
