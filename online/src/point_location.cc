@@ -11,8 +11,6 @@ namespace empc::online {
 namespace {
 
 constexpr int kLanes = 4;
-// Rows per candidate in a leaf's screen (its first stored rows).
-constexpr int kScreenRows = 1;
 // Candidates screened per batch after the first group (stack buffer).
 constexpr int kBatch = 256;
 // Full tests run this many candidates behind the prefetch of their rows.
@@ -52,42 +50,34 @@ EMPC_LOC_CLONES int TestBlocks(const double* blk, int count, int p, int stride,
   return count;
 }
 
-// Screens candidates [from, to) (from a multiple of four, to <= count):
-// writes those whose screen rows all hold to out, in order, and returns how
-// many. Per group of four candidates the screen has kScreenRows blocks (row
-// k of the four candidates side by side).
-EMPC_LOC_CLONES int ScreenCandidates(const double* screen, int from, int to, int p, int stride,
-                                     const double* theta, double tol, int* out) noexcept {
-  int n = 0;
-  const double* blk = screen + static_cast<std::size_t>(from / kLanes) * kScreenRows * stride;
-  for (int c0 = from; c0 < to; c0 += kLanes, blk += kScreenRows * stride) {
-    V4 v;
-    EMPC_BLOCK_VALUES(blk, p, theta, v);
-    bool pass[kLanes];
-    bool any = false;
-    for (int l = 0; l < kLanes; ++l) any |= pass[l] = v[l] <= tol;
-    for (int k = 1; k < kScreenRows && any; ++k) {
-      EMPC_BLOCK_VALUES(blk + k * stride, p, theta, v);
-      any = false;
-      for (int l = 0; l < kLanes; ++l) any |= pass[l] = pass[l] && v[l] <= tol;
-    }
-    if (!any) continue;
-    for (int l = 0; l < kLanes && c0 + l < to; ++l)
-      if (pass[l]) out[n++] = c0 + l;
-  }
-  return n;
-}
-
-// Screen row values of candidates [from, to) (from a multiple of four):
-// out[c - from] = value of row 0 of candidate c.
+// Screen values of candidates [from, to) (from a multiple of four): the
+// screen holds each candidate's first stored row, four candidates per block
+// (lane l of block g: candidate 4 g + l); out[c - from] = that row at theta.
 EMPC_LOC_CLONES void ScreenValues(const double* screen, int from, int to, int p, int stride,
                                   const double* theta, double* out) noexcept {
-  const double* blk = screen + static_cast<std::size_t>(from / kLanes) * kScreenRows * stride;
-  for (int c0 = from; c0 < to; c0 += kLanes, blk += kScreenRows * stride) {
+  const double* blk = screen + static_cast<std::size_t>(from / kLanes) * stride;
+  for (int c0 = from; c0 < to; c0 += kLanes, blk += stride) {
     V4 v;
     EMPC_BLOCK_VALUES(blk, p, theta, v);
     for (int l = 0; l < kLanes && c0 + l < to; ++l) out[c0 + l - from] = v[l];
   }
+}
+
+// As ScreenValues, but writes to out only the candidates whose screen row
+// holds (value <= tol), in order, and returns how many (a group of four
+// that all fail costs one comparison: the usual case on a miss).
+EMPC_LOC_CLONES int ScreenPassing(const double* screen, int from, int to, int p, int stride,
+                                  const double* theta, double tol, int* out) noexcept {
+  int n = 0;
+  const double* blk = screen + static_cast<std::size_t>(from / kLanes) * stride;
+  for (int c0 = from; c0 < to; c0 += kLanes, blk += stride) {
+    V4 v;
+    EMPC_BLOCK_VALUES(blk, p, theta, v);
+    if (!(v[0] <= tol || v[1] <= tol || v[2] <= tol || v[3] <= tol)) continue;
+    for (int l = 0; l < kLanes && c0 + l < to; ++l)
+      if (v[l] <= tol) out[n++] = c0 + l;
+  }
+  return n;
 }
 
 // Largest row value over the blocks while it stays below `bound`; once it
@@ -264,38 +254,36 @@ void RegionLocator::Setup(const regions::Table& t) {
       blocks_[b * stride_ + kLanes * p_ + k % kLanes] = std::numeric_limits<double>::infinity();
     }
   }
-  // Leaf screens: per group of four candidates, kScreenRows blocks; lane l
-  // of block k holds row k (stored order) of candidate 4 g + l. A region
-  // with fewer rows is padded with 0' theta <= inf (always holds); lanes
-  // past the last candidate are never read.
+  // Leaf screens: lane l of block g of leaf f holds the first stored row of
+  // candidate 4 g + l (lane 0 of the candidate's first block); a region
+  // without rows gets 0' theta <= inf (always holds). Lanes past the last
+  // candidate are never read.
   const std::int32_t F = t.num_leaves();
   screen_begin_.assign(static_cast<std::size_t>(F) + 1, 0);
   for (std::int32_t f = 0; f < F; ++f) {
     const std::int32_t count = t.leaf_begin[f + 1] - t.leaf_begin[f];
-    screen_begin_[f + 1] = screen_begin_[f] + kScreenRows * ((count + kLanes - 1) / kLanes);
+    screen_begin_[f + 1] = screen_begin_[f] + (count + kLanes - 1) / kLanes;
   }
   screens_.assign(static_cast<std::size_t>(screen_begin_[F]) * stride_, 0.0);
   for (std::int32_t f = 0; f < F; ++f) {
     for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
       const std::int32_t k = c - t.leaf_begin[f];
       const std::int32_t r = t.leaf_region[c];
-      const std::int32_t rows = t.region_begin[r + 1] - t.region_begin[r];
+      double* dst = &screens_[(static_cast<std::size_t>(screen_begin_[f]) + k / kLanes) * stride_];
       const int lane = k % kLanes;
-      for (int row = 0; row < kScreenRows; ++row) {
-        double* dst = &screens_[(static_cast<std::size_t>(screen_begin_[f]) +
-                                 static_cast<std::size_t>(k / kLanes) * kScreenRows + row) *
-                                stride_];
-        if (row >= rows) {
-          dst[kLanes * p_ + lane] = std::numeric_limits<double>::infinity();
-          continue;
-        }
-        // Row `row` of r sits in lane row % kLanes of its block row / kLanes.
-        const double* src =
-            &blocks_[(static_cast<std::size_t>(block_begin_[r]) + row / kLanes) * stride_];
-        for (int i = 0; i <= p_; ++i) dst[kLanes * i + lane] = src[kLanes * i + row % kLanes];
+      if (RegionBlocks(r) == 0) {
+        dst[kLanes * p_ + lane] = std::numeric_limits<double>::infinity();
+        continue;
       }
+      for (int i = 0; i <= p_; ++i) dst[kLanes * i + lane] = RegionRows(r)[kLanes * i];
     }
   }
+}
+
+void RegionLocator::PrefetchRegion(std::int32_t r, int blocks) const noexcept {
+  const char* rows = reinterpret_cast<const char*>(RegionRows(r));
+  const int bytes = std::min(blocks, RegionBlocks(r)) * stride_ * static_cast<int>(sizeof(double));
+  for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
 }
 
 LocateResult RegionLocator::Locate(const double* theta) const noexcept {
@@ -305,11 +293,11 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   if (!InDomain(t, theta)) return res;
   res.leaf = DescendTree(t, theta, &res.nodes_visited);
   const double tol = t.membership_tolerance;
-  // The leaf's screen (the first rows of every candidate, streamed) rejects
-  // the candidates whose screen rows fail, as the reference does at one of
-  // those rows; the others get the full test of their rows, in leaf order.
-  // The first group of four is screened alone (a hit is usually there),
-  // then batches of kBatch, whose survivors are tested with their rows
+  // The leaf's screen (the first row of every candidate, streamed) rejects
+  // the candidates whose first row fails, as the reference does at that
+  // row; the others get the full test of their rows, in leaf order. The
+  // first group of four is screened alone (a hit is usually there), then
+  // batches of kBatch, whose survivors are tested with their rows
   // prefetched a few candidates ahead (they are scattered over the packed
   // copy, so the tests would otherwise wait on memory one by one).
   const std::int32_t first = t.leaf_begin[res.leaf];
@@ -318,20 +306,13 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   int passed[kBatch];
   for (int from = 0; from < count;) {
     const int to = std::min(count, from == 0 ? kLanes : from + kBatch);
-    const int n = ScreenCandidates(screen, from, to, p_, stride_, theta, tol, passed);
-    res.halfspace_tests += kLanes * kScreenRows * ((to - from + kLanes - 1) / kLanes);
+    const int n = ScreenPassing(screen, from, to, p_, stride_, theta, tol, passed);
+    res.halfspace_tests += kLanes * ((to - from + kLanes - 1) / kLanes);
     for (int k = 0; k < n; ++k) {
-      if (k + kPrefetchAhead < n) {
-        const std::int32_t ahead = t.leaf_region[first + passed[k + kPrefetchAhead]];
-        const char* rows =
-            reinterpret_cast<const char*>(&blocks_[static_cast<std::size_t>(block_begin_[ahead]) * stride_]);
-        const int bytes = std::min(2, block_begin_[ahead + 1] - block_begin_[ahead]) * stride_ *
-                          static_cast<int>(sizeof(double));
-        for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
-      }
+      // (two blocks: a wrong candidate is usually rejected there)
+      if (k + kPrefetchAhead < n) PrefetchRegion(t.leaf_region[first + passed[k + kPrefetchAhead]], 2);
       const std::int32_t r = t.leaf_region[first + passed[k]];
-      const int tested = TestBlocks(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
-                                    block_begin_[r + 1] - block_begin_[r], p_, stride_, theta, tol);
+      const int tested = TestBlocks(RegionRows(r), RegionBlocks(r), p_, stride_, theta, tol);
       res.halfspace_tests += kLanes * (tested >= 0 ? tested : -tested);
       if (tested >= 0) {
         res.region = r;
@@ -365,22 +346,15 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
   for (int from = 0; from < count; from += kBatch) {
     const int to = std::min(count, from + kBatch);
     ScreenValues(screen, from, to, p_, stride_, theta, row0);
-    if (tests) *tests += kLanes * kScreenRows * ((to - from + kLanes - 1) / kLanes);
+    if (tests) *tests += kLanes * ((to - from + kLanes - 1) / kLanes);
     int ahead = from;  // candidates before it had their rows prefetched (or were skipped)
     for (int c = from; c < to; ++c) {
       if (!(row0[c - from] < best)) continue;
-      for (ahead = std::max(ahead, c + 1); ahead < to && ahead <= c + kPrefetchAhead; ++ahead) {
-        if (!(row0[ahead - from] < best)) continue;
-        const double* rows =
-            &blocks_[static_cast<std::size_t>(block_begin_[t.leaf_region[first + ahead]]) * stride_];
-        __builtin_prefetch(rows);
-        __builtin_prefetch(rows + 8);
-      }
+      for (ahead = std::max(ahead, c + 1); ahead < to && ahead <= c + kPrefetchAhead; ++ahead)
+        if (row0[ahead - from] < best) PrefetchRegion(t.leaf_region[first + ahead], 1);
       const std::int32_t r = t.leaf_region[first + c];
-      const double worst =
-          MaxValueBelow(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
-                        block_begin_[r + 1] - block_begin_[r], p_, stride_, theta, best);
-      if (tests) *tests += kLanes * (block_begin_[r + 1] - block_begin_[r]);
+      const double worst = MaxValueBelow(RegionRows(r), RegionBlocks(r), p_, stride_, theta, best);
+      if (tests) *tests += kLanes * RegionBlocks(r);
       if (worst < best) {
         best = worst;
         nearest = r;
@@ -392,8 +366,7 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
 
 bool RegionLocator::Contains(std::int32_t r, const double* theta) const noexcept {
   if (!table_ || r < 0 || r >= table_->num_regions()) return false;
-  return TestBlocks(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
-                    block_begin_[r + 1] - block_begin_[r], p_, stride_, theta,
+  return TestBlocks(RegionRows(r), RegionBlocks(r), p_, stride_, theta,
                     table_->membership_tolerance) >= 0 &&
          InDomain(*table_, theta);
 }
@@ -403,8 +376,7 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
   *argmax = kPadRow;
   if (!table_ || r < 0 || r >= table_->num_regions()) return std::numeric_limits<double>::infinity();
   int where = -1;
-  const double v = MaxValue(&blocks_[static_cast<std::size_t>(block_begin_[r]) * stride_],
-                            block_begin_[r + 1] - block_begin_[r], p_, stride_, theta, &where);
+  const double v = MaxValue(RegionRows(r), RegionBlocks(r), p_, stride_, theta, &where);
   if (where >= 0) *argmax = row_index_[static_cast<std::size_t>(block_begin_[r]) * kLanes + where];
   return v;
 }

@@ -104,6 +104,14 @@ class RegionLocator {
   std::size_t bytes() const;
 
  private:
+  // Region r's packed blocks and their count.
+  const double* RegionRows(std::int32_t r) const {
+    return blocks_.data() + static_cast<std::size_t>(block_begin_[r]) * stride_;
+  }
+  int RegionBlocks(std::int32_t r) const { return block_begin_[r + 1] - block_begin_[r]; }
+  // Prefetches the first `blocks` blocks of region r (read by a test next).
+  void PrefetchRegion(std::int32_t r, int blocks) const noexcept;
+
   const regions::Table* table_ = nullptr;
   int p_ = 0;
   int stride_ = 0;  // doubles per block: 4 p coefficients + 4 offsets
