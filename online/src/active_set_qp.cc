@@ -391,8 +391,7 @@ class DualActiveSetCore {
       const int j = target;
       PrepareDirection(j);
       // Current value m_j v, v = -M_W' lambda_W - sigma tau m_j'.
-      double mjv = -sigma * tau * K_(j, j);
-      for (int p = 0; p < k_; ++p) mjv -= K_(ws_row_[p], j) * lam_(p);
+      const double mjv = RowValue(j) - sigma * tau * K_(j, j);
       const double viol = sigma > 0 ? mjv - bu_(j) : bl_(j) - mjv;
       const bool independent = k_ < n_ && d_ > options_.dependency_tolerance * K_(j, j);
       const double t_full = independent ? std::max(viol, 0.0) / d_ : kInf;
@@ -474,6 +473,30 @@ class DualActiveSetCore {
     }
   }
 
+  // m_i v at the current multipliers, v = -M_W' lambda_W (O(k)).
+  double RowValue(int i) const noexcept {
+    double v = 0.0;
+    for (int p = 0; p < k_; ++p) v -= K_(ws_row_[p], i) * lam_(p);
+    return v;
+  }
+
+  // Pricing score of row i (not in W) with value mv = m_i v: its distance to
+  // the violated side's hyperplane, violation / |m_i|; false when no side is
+  // violated beyond tolerance.
+  bool Score(int i, double mv, double* score, int* side) const noexcept {
+    if (mv - bu_(i) > tol_(i)) {
+      *score = (mv - bu_(i)) * inv_mnorm_(i);
+      *side = 1;
+      return true;
+    }
+    if (bl_(i) - mv > tol_(i)) {
+      *score = (bl_(i) - mv) * inv_mnorm_(i);
+      *side = -1;
+      return true;
+    }
+    return false;
+  }
+
   // Re-prices the candidates kept by the last PriceAll() at the current
   // multipliers: drops those no longer violated, picks the most violated.
   void PickCandidate(int* target, int* sigma) noexcept {
@@ -481,20 +504,9 @@ class DualActiveSetCore {
     int keep = 0;
     for (int c = 0; c < cand_count_; ++c) {
       const int i = cand_row_[c];
-      if (ws_pos_[i] >= 0) continue;
-      double val = 0.0;
-      for (int p = 0; p < k_; ++p) val -= K_(ws_row_[p], i) * lam_(p);
       double score;
       int side;
-      if (val - bu_(i) > tol_(i)) {
-        score = (val - bu_(i)) * inv_mnorm_(i);
-        side = 1;
-      } else if (bl_(i) - val > tol_(i)) {
-        score = (bl_(i) - val) * inv_mnorm_(i);
-        side = -1;
-      } else {
-        continue;
-      }
+      if (ws_pos_[i] >= 0 || !Score(i, RowValue(i), &score, &side)) continue;
       cand_row_[keep++] = i;
       if (score > best) {
         best = score;
@@ -513,20 +525,9 @@ class DualActiveSetCore {
     double best = 0.0;
     int count = 0;  // cand_row_/cand_score_ hold the best ones, descending
     for (int i = 0; i < m_; ++i) {
-      if (ws_pos_[i] >= 0) continue;
-      const double up = mv_(i) - bu_(i);
-      const double lo = bl_(i) - mv_(i);
       double score;
       int side;
-      if (up > tol_(i)) {
-        score = up * inv_mnorm_(i);
-        side = 1;
-      } else if (lo > tol_(i)) {
-        score = lo * inv_mnorm_(i);
-        side = -1;
-      } else {
-        continue;
-      }
+      if (ws_pos_[i] >= 0 || !Score(i, mv_(i), &score, &side)) continue;
       if (score > best) {
         best = score;
         *target = i;
