@@ -465,6 +465,23 @@ class ThreadExecutor final : public MpqpExecutor {
   std::vector<Workspace> wss_;
 };
 
+// The set across facet `row` of P when the facet is not degenerate: P's set
+// plus the row that enters there (kind >= 0) or minus the one whose
+// multiplier vanishes there (kind -1-i). False for domain facets.
+bool NaturalNeighbourSet(const RegionS& P, int row, std::vector<int>* W) {
+  if (row < 0 || row >= static_cast<int>(P.kind.size())) return false;
+  const int kd = P.kind[row];
+  *W = P.W;
+  if (kd >= 0) {
+    if (std::binary_search(W->begin(), W->end(), kd)) return false;
+    W->insert(std::lower_bound(W->begin(), W->end(), kd), kd);
+    return true;
+  }
+  if (kd == kDomainFacet || -1 - kd >= static_cast<int>(W->size())) return false;
+  W->erase(W->begin() + (-1 - kd));
+  return true;
+}
+
 struct Job {
   int task = 0;
   std::vector<int> W;
@@ -647,29 +664,17 @@ MpqpSolution SolveMpqpWith(const MpqpProblem& problem, const MpqpOptions& option
       // there returns another set, the natural one is built too (from the
       // same point), so a region on the far side is not missed just because
       // the step point lies in its neighbour.
-      if (t.parent >= 0 && t.step.row >= 0) {
-        const RegionS& P = regions[t.parent];
-        const int kd = P.kind[t.step.row];
-        std::vector<int> Wn = P.W;
-        bool valid = false;
-        if (kd >= 0 && !std::binary_search(Wn.begin(), Wn.end(), kd)) {
-          Wn.insert(std::lower_bound(Wn.begin(), Wn.end(), kd), kd);
-          valid = true;
-        } else if (kd < 0 && kd != kDomainFacet && -1 - kd < static_cast<int>(Wn.size())) {
-          Wn.erase(Wn.begin() + (-1 - kd));
-          valid = true;
-        }
-        if (valid && Wn != qpW[i]) {
-          Key nk = MakeKey(Wn, S.m);
-          if (!lowdim.count(nk) && visited.insert(nk).second) {
-            level_visited.push_back(nk);
-            Job j;
-            j.task = static_cast<int>(i);
-            j.W = std::move(Wn);
-            j.key = std::move(nk);
-            j.natural = true;
-            jobs.push_back(std::move(j));
-          }
+      std::vector<int> Wn;
+      if (t.parent >= 0 && NaturalNeighbourSet(regions[t.parent], t.step.row, &Wn) && Wn != qpW[i]) {
+        Key nk = MakeKey(Wn, S.m);
+        if (!lowdim.count(nk) && visited.insert(nk).second) {
+          level_visited.push_back(nk);
+          Job j;
+          j.task = static_cast<int>(i);
+          j.W = std::move(Wn);
+          j.key = std::move(nk);
+          j.natural = true;
+          jobs.push_back(std::move(j));
         }
       }
       if (t.parent >= 0 && qpW[i] == regions[t.parent].W) {
