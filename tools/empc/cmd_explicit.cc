@@ -395,7 +395,8 @@ const char* kBenchHelp =
     "Reports median, p99, max (explicit also for hits and misses apart), the\n"
     "work counts (tree nodes, halfspace tests, QP iterations), the lookup on\n"
     "the table as stored (reference) and the points where the two lookups\n"
-    "disagree (must be 0; exit 1 otherwise).\n"
+    "disagree on the region, the leaf or, on a miss, the nearest candidate\n"
+    "(the fallback's warm start, also timed) (must be 0; exit 1 otherwise).\n"
     "  --plot FILE   histogram and CDF of both times per point (gnuplot; .png or .svg)\n";
 
 }  // namespace
