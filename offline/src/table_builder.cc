@@ -34,6 +34,12 @@ struct KeyHash {
   }
 };
 
+// A halfspace a'theta <= b.
+struct Cut {
+  std::vector<double> a;
+  double b = 0;
+};
+
 // Region r as {theta : G theta <= h} with the domain box appended, and an
 // LP over it started from a feasible point (our dense active-set LP, the
 // one the mp-QP solver uses; thread-safe per object).
@@ -43,17 +49,23 @@ struct RegionLp {
   Eigen::VectorXd h, x;
   std::vector<char> enabled;
 
-  void Load(const RegionInput& r, const Eigen::VectorXd& lb, const Eigen::VectorXd& ub) {
-    const Eigen::Index m = r.Ath.rows(), p = lb.size();
-    G.resize(m + 2 * p, p);
-    h.resize(m + 2 * p);
+  /// R ∩ domain box ∩ {cell rows}.
+  void Load(const RegionInput& r, const Eigen::VectorXd& lb, const Eigen::VectorXd& ub,
+            const std::vector<Cut>& cell = {}) {
+    const Eigen::Index m = r.Ath.rows(), p = lb.size(), c = static_cast<Eigen::Index>(cell.size());
+    G.resize(m + 2 * p + c, p);
+    h.resize(m + 2 * p + c);
     G.topRows(m) = r.Ath;
     h.head(m) = r.bth;
     G.middleRows(m, p).setIdentity();
     h.segment(m, p) = ub;
-    G.bottomRows(p) = -Eigen::MatrixXd::Identity(p, p);
-    h.tail(p) = -lb;
-    enabled.assign(m + 2 * p, 1);
+    G.middleRows(m + p, p) = -Eigen::MatrixXd::Identity(p, p);
+    h.segment(m + p, p) = -lb;
+    for (Eigen::Index i = 0; i < c; ++i) {
+      G.row(m + 2 * p + i) = Eigen::Map<const Eigen::RowVectorXd>(cell[i].a.data(), p);
+      h(m + 2 * p + i) = cell[i].b;
+    }
+    enabled.assign(m + 2 * p + c, 1);
   }
   /// max c'theta from the region's interior point; stops early once the
   /// value exceeds `stop` (returns +inf then). NaN on failure.
@@ -72,6 +84,12 @@ struct Box {
   Eigen::VectorXd interior;               ///< a point of the region (LP start)
 };
 
+// The point-location tree (Tøndel, Johansen & Bemporad 2003), built
+// top-down. A node owns a cell C (the domain box cut by the hyperplanes on
+// its path) and the regions R with R ∩ C non-empty. A region is sent to the
+// side(s) of a node's hyperplane that R ∩ C reaches, so a region that is cut
+// by the hyperplane only outside the cell (a long sliver) goes to one side
+// only, and leaves list the regions that meet the leaf's own cell.
 class TreeBuilder {
  public:
   TreeBuilder(const regions::Table& t, const std::vector<RegionInput>& regions,
@@ -84,14 +102,20 @@ class TreeBuilder {
   }
 
   void Build(regions::Table& out) {
-    std::vector<int> all(t_.num_regions());
-    for (int i = 0; i < t_.num_regions(); ++i) all[i] = i;
+    std::vector<Member> all(t_.num_regions());
+    for (int i = 0; i < t_.num_regions(); ++i) {
+      all[i].region = i;
+      all[i].point = boxes_[i].interior;
+      all[i].vertices.resize(boxes_[i].vertices.size());
+      for (std::size_t v = 0; v < all[i].vertices.size(); ++v) all[i].vertices[v] = static_cast<int>(v);
+    }
     out.tree_normal.clear();
     out.tree_offset.clear();
     out.tree_left.clear();
     out.tree_right.clear();
     out.leaf_begin.assign(1, 0);
     out.leaf_region.clear();
+    cell_.clear();
     depth_ = 0;
     // Budget on leaf entries: beyond it nodes become leaves (larger
     // candidate lists, still exact).
@@ -107,17 +131,49 @@ class TreeBuilder {
   long lp_solves() const { return lp_solves_; }
 
  private:
-  // Side of region r w.r.t. a'theta <= b: -1 left, +1 right, 0 both.
-  // Certain when the hyperplane is one of r's facets, when r's bounding box
-  // lies on one side, or when r's known points lie on both sides ("both").
-  // Otherwise an estimate from r's points (`certain` = false).
-  int QuickSide(int r, int h, const double* a, double b, bool* certain) const {
-    *certain = true;
+  // A candidate hyperplane a'theta <= b: stored halfspace h (h >= 0) or an
+  // axis-aligned cut theta_j <= b (h = -1 - j).
+  struct Plane {
+    int h = -1;
+    std::vector<double> a;
+    double b = 0;
+  };
+  // A region of a node: `point` lies in R ∩ C (up to 1e-9; the LP start),
+  // `vertices` index the region's box vertices that lie in C.
+  struct Member {
+    int region = -1;
+    Eigen::VectorXd point;
+    std::vector<int> vertices;
+  };
+  // Side of R ∩ C w.r.t. a'theta <= b: -1 left, +1 right, 0 both. `certain`
+  // when the hyperplane is one of R's facets, when R's bounding box lies on
+  // one side, or when points of R ∩ C lie strictly on both sides; otherwise
+  // an estimate from those points. `left` / `right`: such points, if any.
+  struct Side {
+    int side = 0;
+    bool certain = true;
+    const Eigen::VectorXd* left = nullptr;
+    const Eigen::VectorXd* right = nullptr;
+  };
+  struct Split {
+    Plane plane;
+    bool valid = false;
+    std::vector<Member> left, right;
+  };
+
+  static double Value(const double* a, double b, const Eigen::VectorXd& x) {
+    double d = -b;
+    for (Eigen::Index i = 0; i < x.size(); ++i) d += a[i] * x(i);
+    return d;
+  }
+
+  Side QuickSide(const Member& m, int h, const double* a, double b) const {
+    const int r = m.region;
     if (h >= 0) {  // a stored halfspace (axis-aligned cuts have h < 0)
       for (int j = t_.region_begin[r]; j < t_.region_begin[r + 1]; ++j) {
         const int s = t_.region_halfspace[j];
-        if (s == h) return -1;
-        if (s == ~h) return +1;
+        if (s == h) return {-1, true};
+        if (s == ~h) return {+1, true};
       }
     }
     double mx = 0, mn = 0;
@@ -126,72 +182,87 @@ class TreeBuilder {
       mx += std::max(lo, hi);
       mn += std::min(lo, hi);
     }
-    if (mx <= b + 1e-12) return -1;
-    if (mn >= b - 1e-12) return +1;
-    bool any_left = false, any_right = false;
-    for (const Eigen::VectorXd& v : boxes_[r].vertices) {
-      double d = -b;
-      for (int i = 0; i < p_; ++i) d += a[i] * v(i);
-      any_left |= d < -1e-9;
-      any_right |= d > 1e-9;
-    }
-    if (any_left && any_right) return 0;
-    *certain = false;
-    return any_right ? +1 : -1;
+    if (mx <= b + 1e-12) return {-1, true};
+    if (mn >= b - 1e-12) return {+1, true};
+    Side s;
+    auto see = [&](const Eigen::VectorXd& v) {
+      const double d = Value(a, b, v);
+      if (d < -1e-9 && !s.left) s.left = &v;
+      if (d > 1e-9 && !s.right) s.right = &v;
+    };
+    see(m.point);
+    for (int v : m.vertices) see(boxes_[r].vertices[v]);
+    if (s.left && s.right) return s;  // certain: both
+    s.certain = false;
+    s.side = s.right ? +1 : -1;
+    return s;
   }
 
-  // Confirms an estimated side by one LP: -1 (max a'theta <= b), +1
-  // (min a'theta >= b), or 0 when the hyperplane cuts the region (or the LP
-  // fails: "both" is always safe).
-  int ExactSide(RegionLp& lp, int r, const double* a, double b, int estimate) const {
+  // Confirms an estimated side by one LP over R ∩ C: -1 (max a'theta <= b),
+  // +1 (min a'theta >= b), or 0 when the hyperplane cuts R ∩ C (or the LP
+  // fails: "both" is always safe); then `*far` is a point of R ∩ C beyond it
+  // (or m.point when the LP failed).
+  int ExactSide(RegionLp& lp, const Member& m, const double* a, double b, int estimate,
+                Eigen::VectorXd* far) const {
     const Eigen::Map<const Eigen::VectorXd> c(a, p_);
-    lp.Load(regions_[r], lb_, ub_);
-    if (estimate < 0) return lp.Max(c, boxes_[r].interior, b + 1e-10) <= b + 1e-10 ? -1 : 0;
-    return lp.Max(-c, boxes_[r].interior, -b + 1e-10) <= -b + 1e-10 ? +1 : 0;
+    lp.Load(regions_[m.region], lb_, ub_, cell_);
+    const double v = estimate < 0 ? lp.Max(c, m.point, b + 1e-10) : lp.Max(-c, m.point, -b + 1e-10);
+    if (v <= (estimate < 0 ? b : -b) + 1e-10) return estimate;
+    *far = std::isinf(v) ? lp.x : m.point;
+    return 0;
   }
 
-  int MakeLeaf(const std::vector<int>& regions, regions::Table& out) {
+  int MakeLeaf(const std::vector<Member>& members, regions::Table& out) {
     const int leaf = out.num_leaves();
-    out.leaf_region.insert(out.leaf_region.end(), regions.begin(), regions.end());
+    for (const Member& m : members) out.leaf_region.push_back(m.region);
     out.leaf_begin.push_back(static_cast<std::int32_t>(out.leaf_region.size()));
     return ~leaf;
   }
-
-  // A candidate hyperplane a'theta <= b: stored halfspace h (h >= 0) or an
-  // axis-aligned cut theta_j <= b (h = -1 - j).
-  struct Plane {
-    int h = -1;
-    std::vector<double> a;
-    double b = 0;
-  };
-  struct Split {
-    Plane plane;
-    bool valid = false;
-    std::vector<int> left, right;
-  };
 
   Plane StoredPlane(int h) const {
     const double* a = &t_.halfspace_normal[static_cast<std::size_t>(h) * p_];
     return {h, std::vector<double>(a, a + p_), t_.halfspace_offset[h]};
   }
 
-  // Classifies `regions` against a plane; exact LPs when `exact`.
-  Split Classify(const std::vector<int>& regions, const Plane& plane, bool exact) {
+  // The part of member m on one side (sign -1: a'theta <= b, +1: >=),
+  // starting its LPs from `point`.
+  Member Child(const Member& m, const Plane& plane, int sign, const Eigen::VectorXd& point) const {
+    Member c;
+    c.region = m.region;
+    c.point = point;
+    for (int v : m.vertices)
+      if (sign * Value(plane.a.data(), plane.b, boxes_[m.region].vertices[v]) >= -1e-9) c.vertices.push_back(v);
+    return c;
+  }
+
+  // Classifies the members against a plane. `exact`: estimates are
+  // confirmed by LP and the children's members are built; otherwise only
+  // the sizes are meaningful (for scoring).
+  Split Classify(const std::vector<Member>& members, const Plane& plane, bool exact) {
     Split s;
     s.plane = plane;
     s.valid = true;
-    const int h = plane.h;
     const double* a = plane.a.data();
     const double b = plane.b;
-    std::vector<signed char> side(regions.size());
+    std::vector<Side> side(members.size());
     std::vector<std::size_t> uncertain;
-    for (std::size_t i = 0; i < regions.size(); ++i) {
-      bool certain = true;
-      side[i] = static_cast<signed char>(QuickSide(regions[i], h, a, b, &certain));
-      if (!certain && exact) uncertain.push_back(i);
+    for (std::size_t i = 0; i < members.size(); ++i) {
+      side[i] = QuickSide(members[i], plane.h, a, b);
+      if (!side[i].certain && exact) uncertain.push_back(i);
+    }
+    if (!exact) {
+      std::size_t nl = 0, nr = 0;
+      for (const Side& d : side) {
+        nl += d.side <= 0;
+        nr += d.side >= 0;
+      }
+      s.left.resize(nl);
+      s.right.resize(nr);
+      return s;
     }
     // Estimates are confirmed by LP (in parallel); unconfirmed ones go to
     // both sides.
+    std::vector<Eigen::VectorXd> far(members.size());
     if (!uncertain.empty()) {
       const std::size_t workers = std::min<std::size_t>(lps_.size(), 1 + uncertain.size() / 64);
       std::vector<std::thread> pool;
@@ -199,34 +270,38 @@ class TreeBuilder {
         pool.emplace_back([&, w] {
           for (std::size_t k = w; k < uncertain.size(); k += workers) {
             const std::size_t i = uncertain[k];
-            side[i] = static_cast<signed char>(ExactSide(*lps_[w], regions[i], a, b, side[i]));
+            const int est = side[i].side;
+            side[i].side = ExactSide(*lps_[w], members[i], a, b, est, &far[i]);
+            if (side[i].side == 0) (est < 0 ? side[i].right : side[i].left) = &far[i];
           }
         });
       for (auto& th : pool) th.join();
       lp_solves_ += static_cast<long>(uncertain.size());
     }
-    for (std::size_t i = 0; i < regions.size(); ++i) {
-      if (side[i] <= 0) s.left.push_back(regions[i]);
-      if (side[i] >= 0) s.right.push_back(regions[i]);
+    for (std::size_t i = 0; i < members.size(); ++i) {
+      const Member& m = members[i];
+      const Side& d = side[i];
+      if (d.side <= 0) s.left.push_back(Child(m, plane, -1, d.side == 0 && d.left ? *d.left : m.point));
+      if (d.side >= 0) s.right.push_back(Child(m, plane, +1, d.side == 0 && d.right ? *d.right : m.point));
     }
     return s;
   }
 
-  static std::size_t Score(const Split& s) {  // smaller is better
-    return 4 * std::max(s.left.size(), s.right.size()) + s.left.size() + s.right.size();
+  static std::size_t Score(std::size_t left, std::size_t right) {  // smaller is better
+    return 4 * std::max(left, right) + left + right;
   }
 
   // Returns the child code (node index or ~leaf).
-  int Node(const std::vector<int>& regions, int depth, regions::Table& out) {
+  int Node(const std::vector<Member>& members, int depth, regions::Table& out) {
     depth_ = std::max(depth_, depth);
-    if (regions.size() <= 1 || depth >= o_.max_depth ||
-        out.leaf_region.size() + regions.size() > entry_budget_)
-      return MakeLeaf(regions, out);
+    if (members.size() <= 1 || depth >= o_.max_depth ||
+        out.leaf_region.size() + members.size() > entry_budget_)
+      return MakeLeaf(members, out);
     // Candidate hyperplanes: facets of the node's regions, evenly sampled;
     // the best few by the cheap classification are re-scored exactly.
     std::vector<int> cand;
-    for (int r : regions)
-      for (int j = t_.region_begin[r]; j < t_.region_begin[r + 1]; ++j) {
+    for (const Member& m : members)
+      for (int j = t_.region_begin[m.region]; j < t_.region_begin[m.region + 1]; ++j) {
         const int s = t_.region_halfspace[j];
         cand.push_back(s >= 0 ? s : ~s);
       }
@@ -235,13 +310,12 @@ class TreeBuilder {
     const int K = std::min<int>(o_.candidate_hyperplanes, static_cast<int>(cand.size()));
     std::vector<Plane> planes;
     for (int i = 0; i < K; ++i) planes.push_back(StoredPlane(cand[(static_cast<long>(i) * cand.size()) / K]));
-    // Axis-aligned cuts at the median of the regions' box centres
+    // Axis-aligned cuts at the median of the members' points in the cell
     // (kd-tree style): balanced where slanted facets cut many slivers.
-    std::vector<double> centre(regions.size());
+    std::vector<double> centre(members.size());
     for (int j = 0; j < p_; ++j) {
       if (!(ub_(j) > lb_(j))) continue;
-      for (std::size_t i = 0; i < regions.size(); ++i)
-        centre[i] = 0.5 * (boxes_[regions[i]].lo(j) + boxes_[regions[i]].hi(j));
+      for (std::size_t i = 0; i < members.size(); ++i) centre[i] = members[i].point(j);
       std::nth_element(centre.begin(), centre.begin() + centre.size() / 2, centre.end());
       Plane pl{-1 - j, std::vector<double>(p_, 0.0), centre[centre.size() / 2]};
       pl.a[j] = 1.0;
@@ -249,16 +323,16 @@ class TreeBuilder {
     }
     std::vector<std::pair<std::size_t, int>> quick;
     for (std::size_t i = 0; i < planes.size(); ++i) {
-      const Split q = Classify(regions, planes[i], false);
-      if (q.left.size() == regions.size() || q.right.size() == regions.size()) continue;  // no split
-      quick.emplace_back(Score(q), static_cast<int>(i));
+      const Split q = Classify(members, planes[i], false);
+      if (q.left.size() == members.size() || q.right.size() == members.size()) continue;  // no split
+      quick.emplace_back(Score(q.left.size(), q.right.size()), static_cast<int>(i));
     }
     std::sort(quick.begin(), quick.end());
     Split best;
     std::size_t best_score = static_cast<std::size_t>(-1);
     for (int i = 0; i < std::min<int>(o_.exact_candidates, static_cast<int>(quick.size())); ++i) {
-      Split s = Classify(regions, planes[quick[i].second], true);
-      const std::size_t sc = Score(s);
+      Split s = Classify(members, planes[quick[i].second], true);
+      const std::size_t sc = Score(s.left.size(), s.right.size());
       if (sc < best_score) {
         best_score = sc;
         best = std::move(s);
@@ -266,17 +340,23 @@ class TreeBuilder {
     }
     // Accept only splits that make real progress; otherwise the candidate
     // lists would be duplicated down the tree.
-    const std::size_t n = regions.size(), mx = std::max(best.left.size(), best.right.size());
+    const std::size_t n = members.size(), mx = std::max(best.left.size(), best.right.size());
     const bool progress = best.valid && mx < n && (mx * 20 <= n * 17 || n <= 8) &&
                           (best.left.size() + best.right.size()) * 10 <= n * 16 + 10;
-    if (!progress) return MakeLeaf(regions, out);
+    if (!progress) return MakeLeaf(members, out);
     const int node = out.num_nodes();
     out.tree_normal.insert(out.tree_normal.end(), best.plane.a.begin(), best.plane.a.end());
     out.tree_offset.push_back(best.plane.b);
     out.tree_left.push_back(0);
     out.tree_right.push_back(0);
+    const Plane& pl = best.plane;
+    cell_.push_back({pl.a, pl.b});  // left: a'theta <= b
     const int l = Node(best.left, depth + 1, out);
+    best.left = {};
+    for (double& v : cell_.back().a) v = -v;  // right: -a'theta <= -b
+    cell_.back().b = -pl.b;
     const int rr = Node(best.right, depth + 1, out);
+    cell_.pop_back();
     out.tree_left[node] = l;
     out.tree_right[node] = rr;
     return node;
@@ -289,6 +369,7 @@ class TreeBuilder {
   const int p_;
   const Eigen::VectorXd lb_, ub_;
   std::vector<std::unique_ptr<RegionLp>> lps_;  // one per worker thread
+  std::vector<Cut> cell_;                       // the current node's path
   long lp_solves_ = 0;
   std::size_t entry_budget_ = 0;
   int depth_ = 0;
