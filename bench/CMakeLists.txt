@@ -16,3 +16,20 @@ empc_add_benchmark(qp_solver_bench SOURCES qp_solver_bench.cc LIBS empc::online)
 # The offline mp-QP solver: textbook problems, paper cases N = 5 (full) and
 # N = 10, 20 (budgeted), 1 vs 2 threads (docs/mpqp.md).
 empc_add_benchmark(mpqp_bench SOURCES mpqp_bench.cc LIBS empc::offline empc::online)
+
+# The mp-QP solver's LP sub-solves with our dense LP, GLPK and Clp, on the
+# LPs of real regions (docs/mpqp.md). Built when GLPK and Clp are installed
+# (scripts/setup.sh installs them).
+find_path(EMPC_GLPK_INCLUDE glpk.h)
+find_library(EMPC_GLPK_LIB glpk)
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(EMPC_CLP QUIET IMPORTED_TARGET clp)
+endif()
+if(EMPC_GLPK_INCLUDE AND EMPC_GLPK_LIB AND EMPC_CLP_FOUND)
+  empc_add_benchmark(lp_solver_bench SOURCES lp_solver_bench.cc
+                     LIBS empc::offline empc::online ${EMPC_GLPK_LIB} PkgConfig::EMPC_CLP)
+  target_include_directories(lp_solver_bench PRIVATE ${EMPC_GLPK_INCLUDE} ${PROJECT_SOURCE_DIR}/offline/src)
+else()
+  message(STATUS "lp_solver_bench: GLPK or Clp not found, not built")
+endif()

@@ -4,7 +4,7 @@
 // the paper cases over their default boxes, 1 and 2 threads.
 //   build-mpqp/bin/mpqp_bench --benchmark_filter=Textbook
 //   build-mpqp/bin/mpqp_bench --benchmark_filter=PaperN5
-//   build-mpqp/bin/mpqp_bench --benchmark_filter=PaperBudget   (30 s budgets)
+//   build-mpqp/bin/mpqp_bench --benchmark_filter=PaperBudget/.*/30   (30 s budgets; /120: the docs table)
 #include <benchmark/benchmark.h>
 
 #include <map>
@@ -75,6 +75,7 @@ void Report(benchmark::State& state, const MpqpSolution& sol) {
   state.counters["unresolved"] = static_cast<double>(s.unresolved_steps);
   state.counters["qp_solves"] = static_cast<double>(s.qp_solves);
   state.counters["lp_solves"] = static_cast<double>(s.lp_solves);
+  state.counters["lp_redundant"] = static_cast<double>(s.lp_redundant);
   state.counters["threads"] = s.threads_used;
 }
 
@@ -123,7 +124,7 @@ void BM_PaperBudget(benchmark::State& state) {
   Report(state, sol);
   state.counters["coverage"] = Coverage(pp.problem, sol, pp.box.trajectory);
 }
-BENCHMARK(BM_PaperBudget)->ArgsProduct({{1, 2, 3}, {10, 20}, {30}})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_PaperBudget)->ArgsProduct({{1, 2, 3}, {10, 20}, {30, 120}})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 
 }  // namespace
 

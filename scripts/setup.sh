@@ -14,6 +14,7 @@ PACKAGES=(
   nlohmann-json3-dev       # JSON I/O of the CLI
   libgtest-dev libgmock-dev libbenchmark-dev   # tests and benchmarks
   gnuplot-nox              # plots (PNG via pngcairo)
+  libglpk-dev coinor-libclp-dev   # bench/lp_solver_bench: the mp-QP's LPs with GLPK and Clp (measured, not used)
   clang libclang-rt-14-dev # libFuzzer target for the table loader
   openmpi-bin libopenmpi-dev libboost-mpi-dev   # empc-mpi: region building over MPI ranks (optional: EMPC_WITH_MPI)
 )

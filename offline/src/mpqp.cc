@@ -280,6 +280,7 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   }
   G.conservativeResize(r, p);
   h.conservativeResize(r);
+  if (ws.lp_record) ws.lp_record->push_back({G, h, s_start});
   std::vector<char> en(r, 1);
   // Chebyshev ball.
   Eigen::VectorXd xc;

@@ -48,7 +48,16 @@ Scaled MakeScaled(const MpqpProblem& pr);
 using Key = std::string;
 Key MakeKey(const std::vector<int>& W, int m);
 
+// A region's LPs as the solver meets them (for bench/lp_solver_bench.cc):
+// candidate rows G s <= h (unit norm, before redundancy removal) and the
+// point the Chebyshev LP starts from.
+struct LpInstance {
+  Eigen::MatrixXd G;
+  Eigen::VectorXd h, start;
+};
+
 struct Workspace {
+  std::vector<LpInstance>* lp_record = nullptr;  // when set, ComputeRegion appends its LPs
   online::ActiveSetQp qp;
   ActiveSetLp lp;
   Eigen::VectorXd fq, lb, ub;
