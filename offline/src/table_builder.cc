@@ -138,11 +138,13 @@ class TreeBuilder {
     std::vector<double> a;
     double b = 0;
   };
-  // A region of a node: `point` lies in R ∩ C (up to 1e-9; the LP start),
-  // `vertices` index the region's box vertices that lie in C.
+  // A region of a node: `point` lies in R ∩ C (up to 1e-9; the LP start)
+  // unless an LP failed on the way (`point_ok` false: no more LPs, the region
+  // goes to both sides), `vertices` index the region's box vertices in C.
   struct Member {
     int region = -1;
     Eigen::VectorXd point;
+    bool point_ok = true;
     std::vector<int> vertices;
   };
   // Side of R ∩ C w.r.t. a'theta <= b: -1 left, +1 right, 0 both. `certain`
@@ -201,9 +203,16 @@ class TreeBuilder {
   // Confirms an estimated side by one LP over R ∩ C: -1 (max a'theta <= b),
   // +1 (min a'theta >= b), or 0 when the hyperplane cuts R ∩ C (or the LP
   // fails: "both" is always safe); then `*far` is a point of R ∩ C beyond it
-  // (or m.point when the LP failed).
+  // (or m.point when the LP failed, which the far child then marks as not
+  // in its cell). A wrong side could only drop a region from a leaf where
+  // it belongs, i.e. turn a hit into an exact fallback: leaves are always
+  // checked region by region.
   int ExactSide(RegionLp& lp, const Member& m, const double* a, double b, int estimate,
                 Eigen::VectorXd* far) const {
+    if (!m.point_ok) {
+      *far = m.point;
+      return 0;
+    }
     const Eigen::Map<const Eigen::VectorXd> c(a, p_);
     lp.Load(regions_[m.region], lb_, ub_, cell_);
     const double v = estimate < 0 ? lp.Max(c, m.point, b + 1e-10) : lp.Max(-c, m.point, -b + 1e-10);
@@ -225,14 +234,41 @@ class TreeBuilder {
   }
 
   // The part of member m on one side (sign -1: a'theta <= b, +1: >=),
-  // starting its LPs from `point`.
-  Member Child(const Member& m, const Plane& plane, int sign, const Eigen::VectorXd& point) const {
-    Member c;
-    c.region = m.region;
-    c.point = point;
+  // starting its LPs from `point`. When `point` is not on that side (an LP
+  // failed), a Chebyshev LP over R ∩ C ∩ side (feasible from any start)
+  // re-centres it; false when that part has no interior (R only touches
+  // the child's cell). If that LP fails too, the member keeps the point
+  // with point_ok false: no more LPs for it, it goes to both sides.
+  bool Child(const Member& m, const Plane& plane, int sign, const Eigen::VectorXd& point,
+             Member* c) {
+    c->region = m.region;
+    c->point = point;
+    c->point_ok = m.point_ok;
+    if (m.point_ok && !(sign * Value(plane.a.data(), plane.b, point) >= -1e-9)) {
+      std::vector<Cut> cell = cell_;
+      Cut side{plane.a, plane.b};
+      if (sign > 0) {
+        for (double& v : side.a) v = -v;
+        side.b = -side.b;
+      }
+      cell.push_back(std::move(side));
+      RegionLp& lp = *lps_[0];
+      lp.Load(regions_[m.region], lb_, ub_, cell);
+      Eigen::VectorXd centre;
+      const double radius = internal::ChebyshevBall(lp.lp, lp.G, lp.h, lp.enabled, point, 1.0, &centre,
+                                                    &cheb_G_, &cheb_h_, &cheb_en_);
+      ++lp_solves_;
+      if (std::isfinite(radius) && radius <= 1e-12) return false;
+      if (std::isfinite(radius)) {
+        c->point = centre;
+      } else {
+        c->point_ok = false;
+      }
+    }
+    c->vertices.clear();
     for (int v : m.vertices)
-      if (sign * Value(plane.a.data(), plane.b, boxes_[m.region].vertices[v]) >= -1e-9) c.vertices.push_back(v);
-    return c;
+      if (sign * Value(plane.a.data(), plane.b, boxes_[m.region].vertices[v]) >= -1e-9) c->vertices.push_back(v);
+    return true;
   }
 
   // Classifies the members against a plane. `exact`: estimates are
@@ -281,8 +317,11 @@ class TreeBuilder {
     for (std::size_t i = 0; i < members.size(); ++i) {
       const Member& m = members[i];
       const Side& d = side[i];
-      if (d.side <= 0) s.left.push_back(Child(m, plane, -1, d.side == 0 && d.left ? *d.left : m.point));
-      if (d.side >= 0) s.right.push_back(Child(m, plane, +1, d.side == 0 && d.right ? *d.right : m.point));
+      Member c;
+      if (d.side <= 0 && Child(m, plane, -1, d.side == 0 && d.left ? *d.left : m.point, &c))
+        s.left.push_back(std::move(c));
+      if (d.side >= 0 && Child(m, plane, +1, d.side == 0 && d.right ? *d.right : m.point, &c))
+        s.right.push_back(std::move(c));
     }
     return s;
   }
@@ -370,6 +409,9 @@ class TreeBuilder {
   const Eigen::VectorXd lb_, ub_;
   std::vector<std::unique_ptr<RegionLp>> lps_;  // one per worker thread
   std::vector<Cut> cell_;                       // the current node's path
+  Eigen::MatrixXd cheb_G_;                      // Chebyshev LP scratch (Child)
+  Eigen::VectorXd cheb_h_;
+  std::vector<char> cheb_en_;
   long lp_solves_ = 0;
   std::size_t entry_budget_ = 0;
   int depth_ = 0;
