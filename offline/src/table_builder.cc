@@ -203,8 +203,8 @@ class TreeBuilder {
   // Confirms an estimated side by one LP over R ∩ C: -1 (max a'theta <= b),
   // +1 (min a'theta >= b), or 0 when the hyperplane cuts R ∩ C (or the LP
   // fails: "both" is always safe); then `*far` is a point of R ∩ C beyond it
-  // (or m.point when the LP failed, which the far child then marks as not
-  // in its cell). A wrong side could only drop a region from a leaf where
+  // (or m.point when the LP failed, which Child then re-centres in the far
+  // child's cell). A wrong side could only drop a region from a leaf where
   // it belongs, i.e. turn a hit into an exact fallback: leaves are always
   // checked region by region.
   int ExactSide(RegionLp& lp, const Member& m, const double* a, double b, int estimate,
