@@ -138,6 +138,16 @@ class TreeBuilder {
     std::vector<double> a;
     double b = 0;
   };
+  // The halfspace of one side of a plane: a'theta <= b (sign -1) or
+  // -a'theta <= -b (sign +1).
+  static Cut SideCut(const Plane& plane, int sign) {
+    Cut c{plane.a, plane.b};
+    if (sign > 0) {
+      for (double& v : c.a) v = -v;
+      c.b = -c.b;
+    }
+    return c;
+  }
   // A region of a node: `point` lies in R ∩ C (up to 1e-9; the LP start)
   // unless an LP failed on the way (`point_ok` false: no more LPs, the region
   // goes to both sides), `vertices` index the region's box vertices in C.
@@ -245,15 +255,10 @@ class TreeBuilder {
     c->point = point;
     c->point_ok = m.point_ok;
     if (m.point_ok && !(sign * Value(plane.a.data(), plane.b, point) >= -1e-9)) {
-      std::vector<Cut> cell = cell_;
-      Cut side{plane.a, plane.b};
-      if (sign > 0) {
-        for (double& v : side.a) v = -v;
-        side.b = -side.b;
-      }
-      cell.push_back(std::move(side));
+      cell_.push_back(SideCut(plane, sign));  // the child's cell, for this LP
       RegionLp& lp = *lps_[0];
-      lp.Load(regions_[m.region], lb_, ub_, cell);
+      lp.Load(regions_[m.region], lb_, ub_, cell_);
+      cell_.pop_back();
       Eigen::VectorXd centre;
       const double radius = internal::ChebyshevBall(lp.lp, lp.G, lp.h, lp.enabled, point, 1.0, &centre,
                                                     &cheb_G_, &cheb_h_, &cheb_en_);
@@ -271,10 +276,22 @@ class TreeBuilder {
     return true;
   }
 
-  // Classifies the members against a plane. `exact`: estimates are
-  // confirmed by LP and the children's members are built; otherwise only
-  // the sizes are meaningful (for scoring).
-  Split Classify(const std::vector<Member>& members, const Plane& plane, bool exact) {
+  // Sizes of the two children by the cheap tests alone (estimates taken
+  // as they are): the score of a candidate plane.
+  std::pair<std::size_t, std::size_t> QuickCounts(const std::vector<Member>& members,
+                                                  const Plane& plane) const {
+    std::size_t nl = 0, nr = 0;
+    for (const Member& m : members) {
+      const int side = QuickSide(m, plane.h, plane.a.data(), plane.b).side;
+      nl += side <= 0;
+      nr += side >= 0;
+    }
+    return {nl, nr};
+  }
+
+  // Classifies the members against a plane: the cheap tests, estimates
+  // confirmed by LP, and the children's members built.
+  Split Classify(const std::vector<Member>& members, const Plane& plane) {
     Split s;
     s.plane = plane;
     s.valid = true;
@@ -284,17 +301,7 @@ class TreeBuilder {
     std::vector<std::size_t> uncertain;
     for (std::size_t i = 0; i < members.size(); ++i) {
       side[i] = QuickSide(members[i], plane.h, a, b);
-      if (!side[i].certain && exact) uncertain.push_back(i);
-    }
-    if (!exact) {
-      std::size_t nl = 0, nr = 0;
-      for (const Side& d : side) {
-        nl += d.side <= 0;
-        nr += d.side >= 0;
-      }
-      s.left.resize(nl);
-      s.right.resize(nr);
-      return s;
+      if (!side[i].certain) uncertain.push_back(i);
     }
     // Estimates are confirmed by LP (in parallel); unconfirmed ones go to
     // both sides.
@@ -362,15 +369,15 @@ class TreeBuilder {
     }
     std::vector<std::pair<std::size_t, int>> quick;
     for (std::size_t i = 0; i < planes.size(); ++i) {
-      const Split q = Classify(members, planes[i], false);
-      if (q.left.size() == members.size() || q.right.size() == members.size()) continue;  // no split
-      quick.emplace_back(Score(q.left.size(), q.right.size()), static_cast<int>(i));
+      const auto [nl, nr] = QuickCounts(members, planes[i]);
+      if (nl == members.size() || nr == members.size()) continue;  // no split
+      quick.emplace_back(Score(nl, nr), static_cast<int>(i));
     }
     std::sort(quick.begin(), quick.end());
     Split best;
     std::size_t best_score = static_cast<std::size_t>(-1);
     for (int i = 0; i < std::min<int>(o_.exact_candidates, static_cast<int>(quick.size())); ++i) {
-      Split s = Classify(members, planes[quick[i].second], true);
+      Split s = Classify(members, planes[quick[i].second]);
       const std::size_t sc = Score(s.left.size(), s.right.size());
       if (sc < best_score) {
         best_score = sc;
@@ -388,12 +395,10 @@ class TreeBuilder {
     out.tree_offset.push_back(best.plane.b);
     out.tree_left.push_back(0);
     out.tree_right.push_back(0);
-    const Plane& pl = best.plane;
-    cell_.push_back({pl.a, pl.b});  // left: a'theta <= b
+    cell_.push_back(SideCut(best.plane, -1));
     const int l = Node(best.left, depth + 1, out);
     best.left = {};
-    for (double& v : cell_.back().a) v = -v;  // right: -a'theta <= -b
-    cell_.back().b = -pl.b;
+    cell_.back() = SideCut(best.plane, +1);
     const int rr = Node(best.right, depth + 1, out);
     cell_.pop_back();
     out.tree_left[node] = l;
