@@ -147,13 +147,19 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::MatrixXd& G, const Eigen::V
 double ChebyshevBall(ActiveSetLp& lp, const Eigen::MatrixXd& G, const Eigen::VectorXd& h,
                      const std::vector<char>& enabled, const Eigen::VectorXd& x0, double r_cap,
                      Eigen::VectorXd* center, Eigen::MatrixXd* Gext, Eigen::VectorXd* hext,
-                     std::vector<char>* en_ext) {
+                     std::vector<char>* en_ext, const Eigen::VectorXd* weight,
+                     ActiveSetLpStatus* status) {
   const int m = static_cast<int>(G.rows());
   const int d = static_cast<int>(G.cols());
+  const auto w = [&](int i) { return weight ? (*weight)(i) : 1.0; };
   Gext->resize(m + 1, d + 1);
   hext->resize(m + 1);
   Gext->topLeftCorner(m, d) = G;
-  Gext->col(d).head(m).setOnes();
+  if (weight) {
+    Gext->col(d).head(m) = *weight;
+  } else {
+    Gext->col(d).head(m).setOnes();
+  }
   hext->head(m) = h;
   Gext->row(m).setZero();
   (*Gext)(m, d) = 1.0;
@@ -162,18 +168,19 @@ double ChebyshevBall(ActiveSetLp& lp, const Eigen::MatrixXd& G, const Eigen::Vec
   en_ext->push_back(1);
   double r0 = r_cap;
   for (int i = 0; i < m; ++i)
-    if (enabled[i]) r0 = std::min(r0, h(i) - G.row(i).dot(x0));
+    if (enabled[i]) r0 = std::min(r0, (h(i) - G.row(i).dot(x0)) / w(i));
   Eigen::VectorXd x(d + 1);
   x.head(d) = x0;
   x(d) = r0;
   Eigen::VectorXd c = Eigen::VectorXd::Zero(d + 1);
   c(d) = 1.0;
-  lp.Maximize(*Gext, *hext, *en_ext, c, x, std::numeric_limits<double>::infinity());
+  const ActiveSetLpStatus st = lp.Maximize(*Gext, *hext, *en_ext, c, x, std::numeric_limits<double>::infinity());
+  if (status) *status = st;
   *center = x.head(d);
   // The radius actually achieved by the returned centre.
   double r = r_cap;
   for (int i = 0; i < m; ++i)
-    if (enabled[i]) r = std::min(r, h(i) - G.row(i).dot(*center));
+    if (enabled[i]) r = std::min(r, (h(i) - G.row(i).dot(*center)) / w(i));
   return r;
 }
 

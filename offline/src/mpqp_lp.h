@@ -49,10 +49,15 @@ class ActiveSetLp {
 
 // Chebyshev ball of {x : g_i'x <= h_i} (rows assumed unit norm) restricted to
 // the enabled rows, started from x0 with r0 = min slack (always feasible):
-// max r  s.t.  g_i'x + r <= h_i,  r <= r_cap.  Returns r (may be <= 0).
+// max r  s.t.  g_i'x + w_i r <= h_i,  r <= r_cap.  Returns r (may be <= 0).
+// w_i = 1 (unit rows) unless `weight` gives the rows' norms (all > 0).
+// `status` (optional): the LP's status; unless kOptimal the returned radius
+// is only that of the last iterate (a lower bound, not the maximum).
 double ChebyshevBall(ActiveSetLp& lp, const Eigen::MatrixXd& G, const Eigen::VectorXd& h,
                      const std::vector<char>& enabled, const Eigen::VectorXd& x0,
                      double r_cap, Eigen::VectorXd* center, Eigen::MatrixXd* Gext,
-                     Eigen::VectorXd* hext, std::vector<char>* en_ext);
+                     Eigen::VectorXd* hext, std::vector<char>* en_ext,
+                     const Eigen::VectorXd* weight = nullptr,
+                     ActiveSetLpStatus* status = nullptr);
 
 }  // namespace empc::offline::internal

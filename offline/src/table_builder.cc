@@ -8,6 +8,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <queue>
 #include <random>
 #include <thread>
 #include <stdexcept>
@@ -40,42 +41,101 @@ struct Cut {
   double b = 0;
 };
 
-// Region r as {theta : G theta <= h} with the domain box appended, and an
-// LP over it started from a feasible point (our dense active-set LP, the
-// one the mp-QP solver uses; thread-safe per object).
+// Region r ∩ domain box ∩ cell as {theta : G theta_f <= h} over the free
+// components theta_f (lb < ub; a fixed component, lb = ub, is substituted:
+// its box rows and the region's rows on it alone would pin the LP between
+// two opposite rows, a degenerate vertex our LP cannot leave), and LPs over
+// it started from a feasible point (our dense active-set LP, the one the
+// mp-QP solver uses; thread-safe per object). Points in and out are full
+// (all p components).
 struct RegionLp {
   internal::ActiveSetLp lp;
   Eigen::MatrixXd G;
-  Eigen::VectorXd h, x;
+  Eigen::VectorXd h;
+  Eigen::VectorXd x;  ///< the last LP point (p components)
   std::vector<char> enabled;
 
-  /// R ∩ domain box ∩ {cell rows}.
   void Load(const RegionInput& r, const Eigen::VectorXd& lb, const Eigen::VectorXd& ub,
             const std::vector<Cut>& cell = {}) {
     const Eigen::Index m = r.Ath.rows(), p = lb.size(), c = static_cast<Eigen::Index>(cell.size());
-    G.resize(m + 2 * p + c, p);
-    h.resize(m + 2 * p + c);
-    G.topRows(m) = r.Ath;
-    h.head(m) = r.bth;
-    G.middleRows(m, p).setIdentity();
-    h.segment(m, p) = ub;
-    G.middleRows(m + p, p) = -Eigen::MatrixXd::Identity(p, p);
-    h.segment(m + p, p) = -lb;
-    for (Eigen::Index i = 0; i < c; ++i) {
-      G.row(m + 2 * p + i) = Eigen::Map<const Eigen::RowVectorXd>(cell[i].a.data(), p);
-      h(m + 2 * p + i) = cell[i].b;
+    free_.clear();
+    fixed_ = Eigen::VectorXd::Zero(p);
+    for (Eigen::Index j = 0; j < p; ++j)
+      if (ub(j) > lb(j)) {
+        free_.push_back(static_cast<int>(j));
+      } else {
+        fixed_(j) = lb(j);
+      }
+    const Eigen::Index f = static_cast<Eigen::Index>(free_.size());
+    G.resize(m + 2 * f + c, f);
+    h.resize(m + 2 * f + c);
+    Eigen::Index k = 0;
+    auto add = [&](const double* a, double b) {  // a'theta <= b over all p
+      double norm2 = 0;
+      for (Eigen::Index j = 0; j < f; ++j) {
+        G(k, j) = a[free_[j]];
+        norm2 += G(k, j) * G(k, j);
+      }
+      for (Eigen::Index j = 0; j < p; ++j) b -= a[j] * fixed_(j);
+      if (!(norm2 > 1e-28)) return;  // a row on fixed components only
+      h(k++) = b;
+    };
+    std::vector<double> row(p);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      for (Eigen::Index j = 0; j < p; ++j) row[j] = r.Ath(i, j);
+      add(row.data(), r.bth(i));
     }
-    enabled.assign(m + 2 * p + c, 1);
+    for (Eigen::Index j = 0; j < f; ++j) {
+      std::fill(row.begin(), row.end(), 0.0);
+      row[free_[j]] = 1.0;
+      add(row.data(), ub(free_[j]));
+      row[free_[j]] = -1.0;
+      add(row.data(), -lb(free_[j]));
+    }
+    for (Eigen::Index i = 0; i < c; ++i) add(cell[i].a.data(), cell[i].b);
+    G.conservativeResize(k, f);
+    h.conservativeResize(k);
+    enabled.assign(k, 1);
   }
-  /// max c'theta from the region's interior point; stops early once the
-  /// value exceeds `stop` (returns +inf then). NaN on failure.
+  /// max c'theta from a point of the polytope; stops early once the value
+  /// exceeds `stop` (returns +inf then). NaN on failure.
   double Max(const Eigen::VectorXd& c, const Eigen::VectorXd& start, double stop) {
-    x = start;
-    const auto st = lp.Maximize(G, h, enabled, c, x, stop);
+    Reduce(start, &xr_);
+    Reduce(c, &cr_);
+    const double offset = c.dot(fixed_);
+    const auto st = lp.Maximize(G, h, enabled, cr_, xr_, stop - offset);
+    Expand(xr_, &x);
     if (st == internal::ActiveSetLpStatus::kOptimal) return c.dot(x);
     if (st == internal::ActiveSetLpStatus::kReached) return std::numeric_limits<double>::infinity();
     return std::numeric_limits<double>::quiet_NaN();
   }
+  /// Chebyshev radius of the polytope within the domain's affine hull
+  /// (radius cap 1), started from any point; the centre in *centre. NaN
+  /// when the LP did not finish (then the radius is not known).
+  double Chebyshev(const Eigen::VectorXd& start, Eigen::VectorXd* centre) {
+    Reduce(start, &xr_);
+    w_ = G.rowwise().norm();
+    internal::ActiveSetLpStatus st = internal::ActiveSetLpStatus::kOptimal;
+    const double r = internal::ChebyshevBall(lp, G, h, enabled, xr_, 1.0, &cr_, &Gext_, &hext_, &en_ext_,
+                                             &w_, &st);
+    Expand(cr_, centre);
+    if (st != internal::ActiveSetLpStatus::kOptimal) return std::numeric_limits<double>::quiet_NaN();
+    return r;
+  }
+
+ private:
+  void Reduce(const Eigen::VectorXd& full, Eigen::VectorXd* out) const {
+    out->resize(static_cast<Eigen::Index>(free_.size()));
+    for (std::size_t j = 0; j < free_.size(); ++j) (*out)(static_cast<Eigen::Index>(j)) = full(free_[j]);
+  }
+  void Expand(const Eigen::VectorXd& reduced, Eigen::VectorXd* out) const {
+    *out = fixed_;
+    for (std::size_t j = 0; j < free_.size(); ++j) (*out)(free_[j]) = reduced(static_cast<Eigen::Index>(j));
+  }
+  std::vector<int> free_;
+  Eigen::VectorXd fixed_, xr_, cr_, w_, hext_;
+  Eigen::MatrixXd Gext_;
+  std::vector<char> en_ext_;
 };
 
 struct Box {
@@ -89,7 +149,9 @@ struct Box {
 // its path) and the regions R with R ∩ C non-empty. A region is sent to the
 // side(s) of a node's hyperplane that R ∩ C reaches, so a region that is cut
 // by the hyperplane only outside the cell (a long sliver) goes to one side
-// only, and leaves list the regions that meet the leaf's own cell.
+// only, and leaves list the regions that meet the leaf's own cell. The
+// tree grows best-first (the cell with the most regions is split next)
+// within a budget on the leaf entries.
 class TreeBuilder {
  public:
   TreeBuilder(const regions::Table& t, const std::vector<RegionInput>& regions,
@@ -115,17 +177,63 @@ class TreeBuilder {
     out.tree_right.clear();
     out.leaf_begin.assign(1, 0);
     out.leaf_region.clear();
-    cell_.clear();
+    node_parent_.clear();
     depth_ = 0;
-    // Budget on leaf entries: beyond it nodes become leaves (larger
-    // candidate lists, still exact).
-    entry_budget_ = static_cast<std::size_t>(o_.max_leaf_entries_per_region) * std::max<std::size_t>(1, all.size());
-    if (all.size() <= 1) {
-      MakeLeaf(all, out);
-    } else {
-      Node(all, 0, out);
+    // Best-first growth: the pending cell with the most candidates is split
+    // next, as long as the leaf entries (candidates summed over all cells)
+    // stay within the budget; so the budget goes to the largest leaves,
+    // which set the worst-case lookup, wherever they are in the tree.
+    const std::size_t budget =
+        static_cast<std::size_t>(o_.max_leaf_entries_per_region) * std::max<std::size_t>(1, all.size());
+    std::size_t entries = all.size();
+    std::priority_queue<Pending*, std::vector<Pending*>, PendingOrder> queue;
+    std::vector<std::unique_ptr<Pending>> store;
+    auto push = [&](std::vector<Member>&& members, int parent, int side, int depth) {
+      store.push_back(std::make_unique<Pending>());
+      Pending& q = *store.back();
+      q.members = std::move(members);
+      q.parent = parent;
+      q.side = side;
+      q.depth = depth;
+      q.order = static_cast<long>(store.size());
+      depth_ = std::max(depth_, depth);
+      queue.push(&q);
+    };
+    push(std::move(all), -1, 0, 0);
+    while (!queue.empty()) {
+      Pending& q = *queue.top();
+      queue.pop();
+      Split best;
+      if (q.members.size() > 1 && q.depth < o_.max_depth) {
+        PathOf(q.parent, q.side, out);
+        best = BestSplit(q.members);
+      }
+      const std::size_t n = q.members.size();
+      const std::size_t grown = best.valid ? best.left.size() + best.right.size() : 0;
+      if (!best.valid || entries + grown > budget + n) {
+        q.leaf = true;
+        continue;  // a leaf; its members stay in the store
+      }
+      entries += grown - n;
+      const int node = out.num_nodes();
+      out.tree_normal.insert(out.tree_normal.end(), best.plane.a.begin(), best.plane.a.end());
+      out.tree_offset.push_back(best.plane.b);
+      out.tree_left.push_back(0);
+      out.tree_right.push_back(0);
+      node_parent_.push_back({q.parent, q.side});
+      if (q.parent >= 0) (q.side < 0 ? out.tree_left : out.tree_right)[q.parent] = node;
+      q.members = {};
+      push(std::move(best.left), node, -1, q.depth + 1);
+      push(std::move(best.right), node, +1, q.depth + 1);
+    }
+    // Leaves in creation order (deterministic), each linked to its parent.
+    for (const auto& q : store) {
+      if (!q->leaf) continue;
+      const int code = MakeLeaf(q->members, out);
+      if (q->parent >= 0) (q->side < 0 ? out.tree_left : out.tree_right)[q->parent] = code;
     }
     out.tree_depth = depth_;
+    cell_.clear();
   }
 
   long lp_solves() const { return lp_solves_; }
@@ -171,6 +279,20 @@ class TreeBuilder {
     Plane plane;
     bool valid = false;
     std::vector<Member> left, right;
+  };
+  // A cell waiting to be split: the child `side` of internal node `parent`
+  // (-1: the root), or a leaf once no split is accepted.
+  struct Pending {
+    std::vector<Member> members;
+    int parent = -1, side = 0, depth = 0;
+    long order = 0;
+    bool leaf = false;
+  };
+  struct PendingOrder {  // the largest cell first, then the oldest
+    bool operator()(const Pending* x, const Pending* y) const {
+      if (x->members.size() != y->members.size()) return x->members.size() < y->members.size();
+      return x->order > y->order;
+    }
   };
 
   static double Value(const double* a, double b, const Eigen::VectorXd& x) {
@@ -227,7 +349,7 @@ class TreeBuilder {
     lp.Load(regions_[m.region], lb_, ub_, cell_);
     const double v = estimate < 0 ? lp.Max(c, m.point, b + 1e-10) : lp.Max(-c, m.point, -b + 1e-10);
     if (v <= (estimate < 0 ? b : -b) + 1e-10) return estimate;
-    *far = std::isinf(v) ? lp.x : m.point;
+    *far = std::isnan(v) ? m.point : lp.x;  // the LP's last point lies beyond the plane
     return 0;
   }
 
@@ -260,14 +382,14 @@ class TreeBuilder {
       lp.Load(regions_[m.region], lb_, ub_, cell_);
       cell_.pop_back();
       Eigen::VectorXd centre;
-      const double radius = internal::ChebyshevBall(lp.lp, lp.G, lp.h, lp.enabled, point, 1.0, &centre,
-                                                    &cheb_G_, &cheb_h_, &cheb_en_);
+      const double radius = lp.Chebyshev(point, &centre);
       ++lp_solves_;
-      if (std::isfinite(radius) && radius <= 1e-12) return false;
-      if (std::isfinite(radius)) {
+      // Only a finished LP proves that the part has no interior.
+      if (radius <= 1e-12) return false;
+      if (radius > 1e-12) {
         c->point = centre;
       } else {
-        c->point_ok = false;
+        c->point_ok = false;  // NaN: keep the point, no more LPs
       }
     }
     c->vertices.clear();
@@ -337,12 +459,9 @@ class TreeBuilder {
     return 4 * std::max(left, right) + left + right;
   }
 
-  // Returns the child code (node index or ~leaf).
-  int Node(const std::vector<Member>& members, int depth, regions::Table& out) {
-    depth_ = std::max(depth_, depth);
-    if (members.size() <= 1 || depth >= o_.max_depth ||
-        out.leaf_region.size() + members.size() > entry_budget_)
-      return MakeLeaf(members, out);
+  // The best accepted split of a cell's members (valid false: none makes
+  // progress). cell_ must hold the cell's path.
+  Split BestSplit(const std::vector<Member>& members) {
     // Candidate hyperplanes: facets of the node's regions, evenly sampled;
     // the best few by the cheap classification are re-scored exactly.
     std::vector<int> cand;
@@ -387,23 +506,22 @@ class TreeBuilder {
     // Accept only splits that make real progress; otherwise the candidate
     // lists would be duplicated down the tree.
     const std::size_t n = members.size(), mx = std::max(best.left.size(), best.right.size());
-    const bool progress = best.valid && mx < n && (mx * 20 <= n * 17 || n <= 8) &&
-                          (best.left.size() + best.right.size()) * 10 <= n * 16 + 10;
-    if (!progress) return MakeLeaf(members, out);
-    const int node = out.num_nodes();
-    out.tree_normal.insert(out.tree_normal.end(), best.plane.a.begin(), best.plane.a.end());
-    out.tree_offset.push_back(best.plane.b);
-    out.tree_left.push_back(0);
-    out.tree_right.push_back(0);
-    cell_.push_back(SideCut(best.plane, -1));
-    const int l = Node(best.left, depth + 1, out);
-    best.left = {};
-    cell_.back() = SideCut(best.plane, +1);
-    const int rr = Node(best.right, depth + 1, out);
-    cell_.pop_back();
-    out.tree_left[node] = l;
-    out.tree_right[node] = rr;
-    return node;
+    const bool progress = best.valid && mx < n && (mx <= o_.max_split_share * n || n <= 8) &&
+                          best.left.size() + best.right.size() <= o_.max_split_growth * n + 1;
+    if (!progress) best.valid = false;
+    return best;
+  }
+
+  // cell_ := the halfspaces on the path from the root to the child `side`
+  // of internal node `node` (none for the root).
+  void PathOf(int node, int side, const regions::Table& out) {
+    cell_.clear();
+    for (; node >= 0; side = node_parent_[node].second, node = node_parent_[node].first) {
+      Plane pl{-1, std::vector<double>(&out.tree_normal[static_cast<std::size_t>(node) * p_],
+                                       &out.tree_normal[static_cast<std::size_t>(node + 1) * p_]),
+               out.tree_offset[node]};
+      cell_.push_back(SideCut(pl, side));
+    }
   }
 
   const regions::Table& t_;
@@ -414,11 +532,8 @@ class TreeBuilder {
   const Eigen::VectorXd lb_, ub_;
   std::vector<std::unique_ptr<RegionLp>> lps_;  // one per worker thread
   std::vector<Cut> cell_;                       // the current node's path
-  Eigen::MatrixXd cheb_G_;                      // Chebyshev LP scratch (Child)
-  Eigen::VectorXd cheb_h_;
-  std::vector<char> cheb_en_;
   long lp_solves_ = 0;
-  std::size_t entry_budget_ = 0;
+  std::vector<std::pair<int, int>> node_parent_;  // (parent node, side) per internal node
   int depth_ = 0;
 };
 
@@ -483,6 +598,8 @@ std::string TableBuildOptions::Validate() const {
   if (candidate_hyperplanes < 1) return "candidate_hyperplanes must be positive";
   if (exact_candidates < 1) return "exact_candidates must be positive";
   if (max_leaf_entries_per_region < 1) return "max_leaf_entries_per_region must be positive";
+  if (!(max_split_share > 0 && max_split_share < 1)) return "max_split_share must be in (0, 1)";
+  if (!(max_split_growth >= 1 && max_split_growth <= 2)) return "max_split_growth must be in [1, 2]";
   if (random_weight_points < 0) return "random_weight_points must be >= 0";
   if (!(membership_tolerance >= 0) || membership_tolerance > 1e-3)
     return "membership_tolerance must be in [0, 1e-3]";

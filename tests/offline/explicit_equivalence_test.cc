@@ -4,6 +4,7 @@
 // against the online controller, and closed loops explicit vs online.
 #include <gtest/gtest.h>
 
+#include <iomanip>
 #include <limits>
 #include <random>
 
@@ -118,8 +119,37 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
   EXPECT_LT(boundary_inside, boundary);
 }
 
+// The tree never hides a stored region: wherever a scan of every region
+// finds one holding theta, the lookup finds one too (not necessarily the
+// same one where regions share a facet). Random points of the domain; a
+// fixed component (lb = ub) puts every point on its stored rows.
+void ExpectTreeFindsEveryCoveredPoint(const regions::Table& t, int points, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  Eigen::VectorXd th(t.parameter_dim);
+  long misses = 0, hidden = 0;
+  for (int k = 0; k < points; ++k) {
+    for (int i = 0; i < t.parameter_dim; ++i)
+      th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
+    if (online::Locate(t, th.data()).region >= 0) continue;
+    ++misses;
+    for (std::int32_t r = 0; r < t.num_regions(); ++r)
+      if (online::InRegion(t, r, th.data())) {
+        ++hidden;
+        std::int32_t arg = 0;
+        ADD_FAILURE() << "point " << k << " lies in region " << r << " (largest violation "
+                      << ReferenceMaxViolation(t, r, th, &arg) << ") but the lookup missed it; theta "
+                      << std::setprecision(17) << th.transpose();
+        break;
+      }
+  }
+  std::printf("tree: %d points, %ld misses, each checked against all %d regions: %ld hidden\n",
+              points, misses, t.num_regions(), hidden);
+  EXPECT_EQ(hidden, 0);
+}
+
 void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect_complete) {
   ExpectPackedLocatorMatches(t, points / 4, seed + 100);
+  ExpectTreeFindsEveryCoveredPoint(t, points / 10, seed + 200);
   HardQp hard(t);
   std::mt19937_64 rng(seed);
   Eigen::VectorXd th(t.parameter_dim), law(t.law_dim);
@@ -206,6 +236,23 @@ TEST(ExplicitEquivalence, BudgetedTableFallsBackExactlyWhereNotCovered) {
               fallbacks, worst);
   // Mostly misses here: the packed lookup and nearest region vs the stored ones.
   ExpectPackedLocatorMatches(t, 20000, 11);
+  ExpectTreeFindsEveryCoveredPoint(t, 20000, 12);
+}
+
+// A larger budgeted table of the same MPC: thousands of regions, slivers
+// that cross most cutting planes, a deep tree whose cells are cut by many
+// planes, and a domain with a fixed component (the pitch reference of
+// paper-case3 is constant, so lb = ub there and the cells are flat in it).
+TEST(ExplicitEquivalence, DeepTreeOfABudgetedTableHidesNoRegion) {
+  const Built b = Build("paper-case3", 5, 2000);
+  const regions::Table& t = b.table;
+  ASSERT_EQ(t.num_regions(), 2000);
+  int fixed = 0;
+  for (int i = 0; i < t.parameter_dim; ++i) fixed += !(t.domain_ub[i] > t.domain_lb[i]);
+  EXPECT_GE(fixed, 1);
+  EXPECT_GE(t.tree_depth, 10);
+  ExpectTreeFindsEveryCoveredPoint(t, 20000, 13);
+  ExpectPackedLocatorMatches(t, 5000, 14);
 }
 
 // Closed loop: explicit and online control give the same trajectory.

@@ -35,7 +35,14 @@ struct TableBuildOptions {
   int candidate_hyperplanes = 300;///< hyperplanes tried per node (cheap bounding-box score)
   int exact_candidates = 1;      ///< best few re-scored with exact LP classification
   int threads = 0;               ///< LP worker threads (0: hardware concurrency)
-  int max_leaf_entries_per_region = 32;  ///< budget on leaf candidate entries (x regions)
+  /// Budget on leaf candidate entries (x regions); the tree grows best-first
+  /// (the cell with the most candidates is split next) until it is spent.
+  int max_leaf_entries_per_region = 64;
+  /// A split is accepted when its larger child keeps at most this share of
+  /// the cell's candidates and both children together at most this growth
+  /// factor times them (a region cut by the plane goes to both; 2: no limit).
+  double max_split_share = 0.95;
+  double max_split_growth = 2.0;
   /// Leaf candidates are ordered by how often they contain these points plus
   /// `random_weight_points` seeded uniform points of the domain, so that the
   /// likeliest region of a leaf is checked first.
