@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -397,6 +398,9 @@ const char* kBenchHelp =
     "the table as stored (reference) and the points where the two lookups\n"
     "disagree on the region, the leaf or, on a miss, the nearest candidate\n"
     "(the fallback's warm start, also timed) (must be 0; exit 1 otherwise).\n"
+    "Every miss is checked against a scan of all stored regions: a point more\n"
+    "than 1e-7 inside a region the tree's leaf did not list fails the bench\n"
+    "too (points within 1e-7 of a region's boundary are counted apart).\n"
     "  --plot FILE   histogram and CDF of both times per point (gnuplot; .png or .svg)\n";
 
 }  // namespace
@@ -456,6 +460,10 @@ int RunBench(const Argv& argv) {
   SetupTableQp(t, true, online_qp);
   std::vector<double> te, tq, tr, te_hit, te_miss, tn, tnr, nodes, tests, iters;
   long hits = 0, agree = 0, compared = 0, disagreements = 0;
+  // Misses that a scan of every stored region contradicts: the tree's leaf
+  // did not list a region holding theta (inside by more than 1e-7: a wrong
+  // tree, must be 0; within 1e-7 of the region's boundary: reported).
+  long tree_misses_inside = 0, tree_misses_boundary = 0;
   double worst_diff = 0;
   Eigen::VectorXd law(t.law_dim);
   for (const Eigen::VectorXd& th : pts) {
@@ -496,6 +504,25 @@ int RunBench(const Argv& argv) {
       tn.push_back(best_n);
       tnr.push_back(best_nr);
       disagreements += near != near_ref;
+    }
+    if (loc.region < 0 && loc.leaf >= 0) {
+      // Depth of theta in each region over the rows that involve a free
+      // component (a fixed one, lb = ub, puts every point on its rows).
+      double deepest = std::numeric_limits<double>::infinity();
+      for (std::int32_t r = 0; r < t.num_regions(); ++r) {
+        double worst = -std::numeric_limits<double>::infinity();
+        for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1] && worst < deepest; ++j) {
+          const std::int32_t s = t.region_halfspace[j], h = s >= 0 ? s : ~s;
+          bool free_row = false;
+          for (int i = 0; i < t.parameter_dim; ++i)
+            free_row |= t.domain_ub[i] > t.domain_lb[i] && t.halfspace_normal[h * t.parameter_dim + i] != 0;
+          if (free_row) worst = std::max(worst, online::SignedViolation(t, s, th.data()));
+          else if (online::SignedViolation(t, s, th.data()) > t.membership_tolerance) worst = 1e300;
+        }
+        deepest = std::min(deepest, worst);
+      }
+      tree_misses_inside += deepest < -1e-7;
+      tree_misses_boundary += deepest >= -1e-7 && deepest <= t.membership_tolerance;
     }
     // Online QP, warm-started along the point sequence as in closed loop.
     std::vector<int> rows(online_qp.qp().working_set_size());
@@ -551,6 +578,8 @@ int RunBench(const Argv& argv) {
             {"nearest_us", stats_json(tn)},
             {"reference_nearest_us", stats_json(tnr)},
             {"locator_disagreements", disagreements},
+            {"tree_misses_inside", tree_misses_inside},
+            {"tree_misses_boundary", tree_misses_boundary},
             {"speedup", {{"median", se.median > 0 ? sq.median / se.median : 0.0},
                          {"max", se.max > 0 ? sq.max / se.max : 0.0}}},
             {"tree_nodes", {{"median", sn.median}, {"max", sn.max}}},
@@ -598,11 +627,14 @@ int RunBench(const Argv& argv) {
     std::printf("  lookup on the table as stored: median %.3f us, p99 %.3f us, max %.3f us; "
                 "disagreements with the packed lookup (region, leaf, nearest): %ld\n",
                 sr.median, sr.p99, sr.max, disagreements);
+    std::printf("  misses inside a stored region the tree did not list (a scan of all regions): "
+                "%ld (+ %ld within 1e-7 of its boundary)\n",
+                tree_misses_inside, tree_misses_boundary);
     std::printf("  table: %d regions, %zu bytes, loaded in %.0f us; packed copy %zu bytes in %.0f us\n",
                 t.num_regions(), t.PayloadBytes(), load_us, locator.bytes(), pack_us);
     std::printf("  every time above includes two clock reads: %.3f us\n", timer_us);
   }
-  return disagreements == 0 ? 0 : 1;
+  return disagreements == 0 && tree_misses_inside == 0 ? 0 : 1;
 }
 
 }  // namespace empc::cli
