@@ -8,7 +8,9 @@
 #    arithmetic is ~50x slower under ASan) and the full N = 5 partitions of
 #    paper cases 2 and 3 with their 1e5-point oracles (~160 s CPU under
 #    ASan), and the MPI equivalence runs on cases 2 and 3 and the resume
-#    after a budget stop (2-3 sanitized ranks each, ~230 s); case 1's full
+#    after a budget stop (2-3 sanitized ranks each, ~230 s), and the deep
+#    tree test of a 2 000-region budgeted table (its tree build, ~65 s under
+#    ASan, runs the same builder code as the smaller tables); case 1's full
 #    partition, the mp-QP property tests, the MPI runs on case 1 and the
 #    general mp-QP, the MPI jobs and the resume after kill -9 still run;
 #  - reduced: the CGAL oracle tests check every third problem of each
@@ -32,5 +34,5 @@ cmake --build build-asan -j"$(nproc)"
 phase "sanitized tests"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j"$(nproc)" -LE "install|exact_dump" \
-        -E 'MpqpPaperN5.FullPartitionMatchesTheOnlineQp/"paper-case[23]"|mpi_equivalence_case[23]|mpi_resume_budget'
+        -E 'MpqpPaperN5.FullPartitionMatchesTheOnlineQp/"paper-case[23]"|mpi_equivalence_case[23]|mpi_resume_budget|DeepTreeOfABudgetedTableHidesNoRegion'
 phase "done"

@@ -37,7 +37,7 @@ struct TableBuildOptions {
   int threads = 0;               ///< LP worker threads (0: hardware concurrency)
   /// Budget on leaf candidate entries (x regions); the tree grows best-first
   /// (the cell with the most candidates is split next) until it is spent.
-  int max_leaf_entries_per_region = 64;
+  int max_leaf_entries_per_region = 32;
   /// A split is accepted when its larger child keeps at most this share of
   /// the cell's candidates and both children together at most this growth
   /// factor times them (a region cut by the plane goes to both; 2: no limit).
