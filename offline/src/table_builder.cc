@@ -42,12 +42,12 @@ struct Cut {
 };
 
 // Region r ∩ domain box ∩ cell as {theta : G theta_f <= h} over the free
-// components theta_f (lb < ub; a fixed component, lb = ub, is substituted:
-// its box rows and the region's rows on it alone would pin the LP between
-// two opposite rows, a degenerate vertex our LP cannot leave), and LPs over
-// it started from a feasible point (our dense active-set LP, the one the
-// mp-QP solver uses; thread-safe per object). Points in and out are full
-// (all p components).
+// components theta_f (lb < ub; a fixed component, lb = ub, is substituted,
+// as the mp-QP does with Scaled::free_idx: its box rows and the region's
+// rows on it alone would pin the LP between two opposite rows, a
+// degenerate vertex our LP cannot leave), and LPs over it started from a
+// feasible point (our dense active-set LP, the one the mp-QP solver uses;
+// thread-safe per object). Points in and out are full (all p components).
 struct RegionLp {
   internal::ActiveSetLp lp;
   Eigen::MatrixXd G;
@@ -55,17 +55,19 @@ struct RegionLp {
   Eigen::VectorXd x;  ///< the last LP point (p components)
   std::vector<char> enabled;
 
-  void Load(const RegionInput& r, const Eigen::VectorXd& lb, const Eigen::VectorXd& ub,
-            const std::vector<Cut>& cell = {}) {
-    const Eigen::Index m = r.Ath.rows(), p = lb.size(), c = static_cast<Eigen::Index>(cell.size());
-    free_.clear();
-    fixed_ = Eigen::VectorXd::Zero(p);
-    for (Eigen::Index j = 0; j < p; ++j)
+  RegionLp(const Eigen::VectorXd& lb, const Eigen::VectorXd& ub)
+      : lb_(lb), ub_(ub), fixed_(Eigen::VectorXd::Zero(lb.size())) {
+    for (Eigen::Index j = 0; j < lb.size(); ++j)
       if (ub(j) > lb(j)) {
         free_.push_back(static_cast<int>(j));
       } else {
         fixed_(j) = lb(j);
       }
+  }
+
+  /// R ∩ domain box ∩ {cell rows}.
+  void Load(const RegionInput& r, const std::vector<Cut>& cell = {}) {
+    const Eigen::Index m = r.Ath.rows(), p = lb_.size(), c = static_cast<Eigen::Index>(cell.size());
     const Eigen::Index f = static_cast<Eigen::Index>(free_.size());
     G.resize(m + 2 * f + c, f);
     h.resize(m + 2 * f + c);
@@ -85,12 +87,13 @@ struct RegionLp {
       for (Eigen::Index j = 0; j < p; ++j) row[j] = r.Ath(i, j);
       add(row.data(), r.bth(i));
     }
-    for (Eigen::Index j = 0; j < f; ++j) {
-      std::fill(row.begin(), row.end(), 0.0);
-      row[free_[j]] = 1.0;
-      add(row.data(), ub(free_[j]));
-      row[free_[j]] = -1.0;
-      add(row.data(), -lb(free_[j]));
+    for (Eigen::Index j = 0; j < f; ++j, k += 2) {  // the box on the free components
+      G.row(k).setZero();
+      G.row(k + 1).setZero();
+      G(k, j) = 1.0;
+      h(k) = ub_(free_[j]);
+      G(k + 1, j) = -1.0;
+      h(k + 1) = -lb_(free_[j]);
     }
     for (Eigen::Index i = 0; i < c; ++i) add(cell[i].a.data(), cell[i].b);
     G.conservativeResize(k, f);
@@ -132,8 +135,10 @@ struct RegionLp {
     *out = fixed_;
     for (std::size_t j = 0; j < free_.size(); ++j) (*out)(free_[j]) = reduced(static_cast<Eigen::Index>(j));
   }
-  std::vector<int> free_;
-  Eigen::VectorXd fixed_, xr_, cr_, w_, hext_;
+  Eigen::VectorXd lb_, ub_;
+  std::vector<int> free_;  // components with lb < ub
+  Eigen::VectorXd fixed_;  // the fixed components' values (0 at free ones)
+  Eigen::VectorXd xr_, cr_, w_, hext_;
   Eigen::MatrixXd Gext_;
   std::vector<char> en_ext_;
 };
@@ -160,7 +165,7 @@ class TreeBuilder {
         lb_(Eigen::Map<const Eigen::VectorXd>(t.domain_lb.data(), t.parameter_dim)),
         ub_(Eigen::Map<const Eigen::VectorXd>(t.domain_ub.data(), t.parameter_dim)) {
     const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
-    for (int i = 0; i < threads; ++i) lps_.push_back(std::make_unique<RegionLp>());
+    for (int i = 0; i < threads; ++i) lps_.push_back(std::make_unique<RegionLp>(lb_, ub_));
   }
 
   void Build(regions::Table& out) {
@@ -221,7 +226,7 @@ class TreeBuilder {
       out.tree_left.push_back(0);
       out.tree_right.push_back(0);
       node_parent_.push_back({q.parent, q.side});
-      if (q.parent >= 0) (q.side < 0 ? out.tree_left : out.tree_right)[q.parent] = node;
+      Link(q, node, out);
       q.members = {};
       push(std::move(best.left), node, -1, q.depth + 1);
       push(std::move(best.right), node, +1, q.depth + 1);
@@ -229,8 +234,7 @@ class TreeBuilder {
     // Leaves in creation order (deterministic), each linked to its parent.
     for (const auto& q : store) {
       if (!q->leaf) continue;
-      const int code = MakeLeaf(q->members, out);
-      if (q->parent >= 0) (q->side < 0 ? out.tree_left : out.tree_right)[q->parent] = code;
+      Link(*q, MakeLeaf(q->members, out), out);
     }
     out.tree_depth = depth_;
     cell_.clear();
@@ -346,7 +350,7 @@ class TreeBuilder {
       return 0;
     }
     const Eigen::Map<const Eigen::VectorXd> c(a, p_);
-    lp.Load(regions_[m.region], lb_, ub_, cell_);
+    lp.Load(regions_[m.region], cell_);
     const double v = estimate < 0 ? lp.Max(c, m.point, b + 1e-10) : lp.Max(-c, m.point, -b + 1e-10);
     if (v <= (estimate < 0 ? b : -b) + 1e-10) return estimate;
     *far = std::isnan(v) ? m.point : lp.x;  // the LP's last point lies beyond the plane
@@ -379,17 +383,17 @@ class TreeBuilder {
     if (m.point_ok && !(sign * Value(plane.a.data(), plane.b, point) >= -1e-9)) {
       cell_.push_back(SideCut(plane, sign));  // the child's cell, for this LP
       RegionLp& lp = *lps_[0];
-      lp.Load(regions_[m.region], lb_, ub_, cell_);
+      lp.Load(regions_[m.region], cell_);
       cell_.pop_back();
       Eigen::VectorXd centre;
       const double radius = lp.Chebyshev(point, &centre);
       ++lp_solves_;
-      // Only a finished LP proves that the part has no interior.
-      if (radius <= 1e-12) return false;
-      if (radius > 1e-12) {
-        c->point = centre;
+      if (std::isnan(radius)) {
+        c->point_ok = false;  // the LP did not finish: keep the point, no more LPs
+      } else if (radius <= 1e-12) {
+        return false;  // a finished LP: that part has no interior
       } else {
-        c->point_ok = false;  // NaN: keep the point, no more LPs
+        c->point = centre;
       }
     }
     c->vertices.clear();
@@ -510,6 +514,12 @@ class TreeBuilder {
                           best.left.size() + best.right.size() <= o_.max_split_growth * n + 1;
     if (!progress) best.valid = false;
     return best;
+  }
+
+  // Makes `code` (node index or ~leaf) the child of q's parent (none: q is
+  // the root).
+  static void Link(const Pending& q, int code, regions::Table& out) {
+    if (q.parent >= 0) (q.side < 0 ? out.tree_left : out.tree_right)[q.parent] = code;
   }
 
   // cell_ := the halfspaces on the path from the root to the child `side`
@@ -697,13 +707,13 @@ TableBuildSummary FillTable(const std::vector<RegionInput>& regions,
     std::vector<std::thread> pool;
     for (int w = 0; w < threads; ++w)
       pool.emplace_back([&, w] {
-        RegionLp lp;
+        RegionLp lp(lb, ub);
         for (std::size_t r = w; r < regions.size(); r += threads) {
           Box& box = boxes[r];
           box.lo = lb;
           box.hi = ub;
           box.interior = regions[r].interior.size() == p ? regions[r].interior : Eigen::VectorXd(0.5 * (lb + ub));
-          lp.Load(regions[r], lb, ub);
+          lp.Load(regions[r]);
           for (int j = 0; j < p; ++j) {
             if (!(ub(j) > lb(j))) continue;  // fixed component
             const Eigen::VectorXd c = Eigen::VectorXd::Unit(p, j);

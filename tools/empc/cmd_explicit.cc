@@ -464,6 +464,12 @@ int RunBench(const Argv& argv) {
   // did not list a region holding theta (inside by more than 1e-7: a wrong
   // tree, must be 0; within 1e-7 of the region's boundary: reported).
   long tree_misses_inside = 0, tree_misses_boundary = 0;
+  // Halfspaces that involve a free component (a fixed one, lb = ub, puts
+  // every point on its rows, so those only exclude).
+  std::vector<char> free_row(t.num_halfspaces(), 0);
+  for (std::int32_t h = 0; h < t.num_halfspaces(); ++h)
+    for (int i = 0; i < t.parameter_dim; ++i)
+      free_row[h] |= t.domain_ub[i] > t.domain_lb[i] && t.halfspace_normal[h * t.parameter_dim + i] != 0;
   double worst_diff = 0;
   Eigen::VectorXd law(t.law_dim);
   for (const Eigen::VectorXd& th : pts) {
@@ -506,18 +512,15 @@ int RunBench(const Argv& argv) {
       disagreements += near != near_ref;
     }
     if (loc.region < 0 && loc.leaf >= 0) {
-      // Depth of theta in each region over the rows that involve a free
-      // component (a fixed one, lb = ub, puts every point on its rows).
+      // Depth of theta in each region over its rows on free components.
       double deepest = std::numeric_limits<double>::infinity();
       for (std::int32_t r = 0; r < t.num_regions(); ++r) {
         double worst = -std::numeric_limits<double>::infinity();
         for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1] && worst < deepest; ++j) {
-          const std::int32_t s = t.region_halfspace[j], h = s >= 0 ? s : ~s;
-          bool free_row = false;
-          for (int i = 0; i < t.parameter_dim; ++i)
-            free_row |= t.domain_ub[i] > t.domain_lb[i] && t.halfspace_normal[h * t.parameter_dim + i] != 0;
-          if (free_row) worst = std::max(worst, online::SignedViolation(t, s, th.data()));
-          else if (online::SignedViolation(t, s, th.data()) > t.membership_tolerance) worst = 1e300;
+          const std::int32_t s = t.region_halfspace[j];
+          const double v = online::SignedViolation(t, s, th.data());
+          if (free_row[s >= 0 ? s : ~s]) worst = std::max(worst, v);
+          else if (v > t.membership_tolerance) worst = std::numeric_limits<double>::infinity();
         }
         deepest = std::min(deepest, worst);
       }
