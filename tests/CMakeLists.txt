@@ -102,12 +102,23 @@ endif()
 # built at test time (fixture).
 # The loader fuzzer's ctests (20 s smoke run, replay of fuzz/regressions/) live
 # in fuzz/CMakeLists.txt and exist only with EMPC_BUILD_FUZZERS=ON.
+# A tree built without tools (the sanitized pass of scripts/test.sh) builds
+# these fixtures with the empc named by EMPC_FIXTURE_EMPC, so that the C API
+# itself still runs under the sanitizers.
+set(EMPC_FIXTURE_EMPC "" CACHE FILEPATH
+    "empc program that builds the C API test's fixtures when EMPC_BUILD_TOOLS is OFF")
+set(fixture_empc "")
 if(EMPC_BUILD_TOOLS)
+  set(fixture_empc $<TARGET_FILE:empc>)
+elseif(EMPC_FIXTURE_EMPC)
+  set(fixture_empc ${EMPC_FIXTURE_EMPC})
+endif()
+if(fixture_empc)
   add_test(NAME deploy_c_api_table
-           COMMAND $<TARGET_FILE:empc> build --scenario paper-case2 --horizon 3 --max-seconds 60
+           COMMAND ${fixture_empc} build --scenario paper-case2 --horizon 3 --max-seconds 60
                    --out ${CMAKE_CURRENT_BINARY_DIR}/c_api_table.empc --quiet)
   add_test(NAME deploy_c_api_trajectory
-           COMMAND $<TARGET_FILE:empc> sim --scenario paper-case2 --controller online --horizon 3
+           COMMAND ${fixture_empc} sim --scenario paper-case2 --controller online --horizon 3
                    --duration 10 --out ${CMAKE_CURRENT_BINARY_DIR}/c_api_sim --no-plot
                    --no-unconstrained)
   set_tests_properties(deploy_c_api_table deploy_c_api_trajectory PROPERTIES
