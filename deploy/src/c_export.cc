@@ -232,8 +232,10 @@ CExport ExportC(const regions::Table& t, const CExportOptions& opt) {
     << "  code = " << U << "_NUM_NODES > 0 ? 0 : -1;\n"
     << "  while (code >= 0) {\n"
     << "    const " << R << "* a = &" << P << "_tree_normal[code * " << U << "_P];\n"
-    << "    " << R << " v = 0;\n"
-    << "    for (i = 0; i < " << U << "_P; ++i) v += a[i] * theta[i];\n"
+    << "    " << R << " s[4] = {0, 0, 0, 0}, v;\n"
+    << "    /* the table's sum order: four partial sums, then pairs */\n"
+    << "    for (i = 0; i < " << U << "_P; ++i) s[i % 4] += a[i] * theta[i];\n"
+    << "    v = (s[0] + s[1]) + (s[2] + s[3]);\n"
     << "    code = v <= " << P << "_tree_offset[code] ? " << P << "_tree_left[code] : " << P
     << "_tree_right[code];\n"
     << "  }\n"

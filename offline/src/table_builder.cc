@@ -2,6 +2,7 @@
 #include "empc/offline/table_builder.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <functional>
@@ -556,7 +557,8 @@ class TreeBuilder {
 //     miss), how often a halfspace is violated, so that a wrong candidate is
 //     rejected at its first test. Membership (all halfspaces hold) does not
 //     depend on this order; only the work does.
-void OrderForEarlyExit(const TableBuildOptions& o, regions::Table& t) {
+// Returns the weight points.
+std::vector<Eigen::VectorXd> OrderForEarlyExit(const TableBuildOptions& o, regions::Table& t) {
   const int p = t.parameter_dim;
   std::vector<Eigen::VectorXd> points;
   for (const Eigen::VectorXd& th : o.weight_points)
@@ -597,6 +599,108 @@ void OrderForEarlyExit(const TableBuildOptions& o, regions::Table& t) {
     std::stable_sort(entries.begin(), entries.end(),
                      [](const auto& x, const auto& y) { return x.first > y.first; });
     for (std::int32_t j = b; j < e; ++j) t.region_halfspace[j] = entries[j - b].second;
+  }
+  return points;
+}
+
+// Lead rows of every leaf entry (regions::Table::lead_halfspace). Each leaf
+// gets sample points of its cell: the weight points and, for every region,
+// its interior point c and c + s (v - c), s = 1/2 and 19/20, for each of its
+// bounding-box vertices v (points of the region, so samples also reach the
+// small cells where many regions meet, which uniform points rarely hit),
+// at most kLeadSamples per leaf. For entry (leaf, region r) the rows of r
+// are picked greedily: the row violated (beyond the tolerance) at most of
+// the leaf's samples outside r, then the row violated at most of those not
+// yet rejected, and so on, up to kMaxLeadRows rows or until no row rejects
+// another sample. The first row counts only the weight points (uniform
+// points also fall outside every region, where a miss screens every
+// candidate), when the leaf has any outside r. A region of a sliver-filled
+// leaf has tens of rows, but within the leaf's cell a few of them do the
+// rejecting. Measured on the default N = 20 tables and on the test tables:
+// region points alone (a first attempt) cut the worst case but made the
+// mean work on uniform points worse than without lead rows; this mix does
+// both.
+void ChooseLeadRows(const TableBuildOptions& o, const std::vector<Eigen::VectorXd>& weight_points,
+                    const std::vector<Box>& boxes, regions::Table& t) {
+  constexpr int kLeadSamples = 128;
+  const int p = t.parameter_dim;
+  const double tol = t.membership_tolerance;
+  std::vector<Eigen::VectorXd> points = weight_points;
+  const int num_weight = static_cast<int>(points.size());
+  for (std::int32_t r = 0; r < t.num_regions() && r < static_cast<std::int32_t>(boxes.size()); ++r) {
+    const Box& b = boxes[r];
+    if (b.interior.size() != p) continue;
+    points.push_back(b.interior);
+    for (const Eigen::VectorXd& v : b.vertices)
+      for (double step : {0.5, 0.95}) points.push_back(b.interior + step * (v - b.interior));
+  }
+  // Per leaf: weight points (they also fall outside every region, where a
+  // miss tests every candidate) and region points, half each when both
+  // have enough, each pool evenly strided.
+  std::vector<std::vector<int>> weight_in(t.num_leaves()), region_in(t.num_leaves()), in_leaf(t.num_leaves());
+  for (int k = 0; k < static_cast<int>(points.size()); ++k) {
+    const online::LocateResult loc = online::Locate(t, points[k].data());
+    if (loc.leaf >= 0) (k < num_weight ? weight_in : region_in)[loc.leaf].push_back(k);
+  }
+  auto take = [](const std::vector<int>& from, int n, std::vector<int>* to) {
+    n = std::min<int>(n, static_cast<int>(from.size()));
+    for (int i = 0; i < n; ++i) to->push_back(from[static_cast<std::size_t>(i) * from.size() / n]);
+  };
+  for (int f = 0; f < t.num_leaves(); ++f) {
+    const int w = std::min<int>(static_cast<int>(weight_in[f].size()),
+                                std::max<int>(kLeadSamples / 2, kLeadSamples - static_cast<int>(region_in[f].size())));
+    take(weight_in[f], w, &in_leaf[f]);
+    take(region_in[f], kLeadSamples - w, &in_leaf[f]);
+  }
+  // Per entry, in parallel over leaves (each leaf's entries are its own).
+  std::vector<std::vector<std::int32_t>> lead(t.leaf_region.size());
+  const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
+  std::atomic<int> next_leaf{0};
+  std::vector<std::thread> pool;
+  for (int w = 0; w < threads; ++w)
+    pool.emplace_back([&] {
+      std::vector<char> rejected;
+      std::vector<std::vector<char>> violated;
+      for (int f; (f = next_leaf++) < t.num_leaves();) {
+        const std::vector<int>& samples = in_leaf[f];
+        if (samples.empty()) continue;
+        for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
+          const std::int32_t r = t.leaf_region[c], b = t.region_begin[r], e = t.region_begin[r + 1];
+          violated.assign(e - b, std::vector<char>(samples.size(), 0));
+          rejected.assign(samples.size(), 1);  // samples in r: nothing to reject
+          for (std::size_t k = 0; k < samples.size(); ++k)
+            for (std::int32_t j = b; j < e; ++j)
+              if (online::SignedViolation(t, t.region_halfspace[j], points[samples[k]].data()) > tol) {
+                violated[j - b][k] = 1;
+                rejected[k] = 0;
+              }
+          while (static_cast<int>(lead[c].size()) < regions::kMaxLeadRows) {
+            int best = -1;
+            long best_count = 0;
+            // The first row (the screen's) counts weight points only when
+            // any is outside r: it screens every candidate on a miss.
+            bool weight_only = false;
+            for (std::size_t k = 0; k < samples.size() && lead[c].empty(); ++k)
+              weight_only |= samples[k] < num_weight && !rejected[k];
+            for (std::int32_t j = b; j < e; ++j) {
+              long count = 0;
+              for (std::size_t k = 0; k < samples.size(); ++k)
+                count += violated[j - b][k] && !rejected[k] && (!weight_only || samples[k] < num_weight);
+              if (count > best_count) best_count = count, best = j;  // first of ties: stored order
+            }
+            if (best < 0) break;
+            lead[c].push_back(t.region_halfspace[best]);
+            for (std::size_t k = 0; k < samples.size(); ++k) rejected[k] |= violated[best - b][k];
+          }
+        }
+      }
+    });
+  for (auto& th : pool) th.join();
+  t.lead_begin.assign(1, 0);
+  t.lead_halfspace.clear();
+  for (const std::vector<std::int32_t>& l : lead) {
+    t.lead_halfspace.insert(t.lead_halfspace.end(), l.begin(), l.end());
+    t.lead_begin.push_back(static_cast<std::int32_t>(t.lead_halfspace.size()));
   }
 }
 
@@ -740,7 +844,8 @@ TableBuildSummary FillTable(const std::vector<RegionInput>& regions,
   s.lp_solves += tree.lp_solves();
   s.tree_seconds = since(t_tree);
   const auto t_order = std::chrono::steady_clock::now();
-  OrderForEarlyExit(o, t);
+  const std::vector<Eigen::VectorXd> weight_points = OrderForEarlyExit(o, t);
+  ChooseLeadRows(o, weight_points, boxes, t);
   s.order_seconds = since(t_order);
 
   s.regions = t.num_regions();

@@ -114,16 +114,35 @@ EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
 }
 
 
-// s_j (a_h' theta - b_h) for the signed halfspace index s (> 0: violated).
+// tree_normal_i' theta as the tree defines it (regions/table.h): four
+// partial sums, s_l over the components l, l + 4, l + 8, ... in that order,
+// then (s_0 + s_1) + (s_2 + s_3). Every lookup waits on one such sum per
+// level, and four short dependency chains finish sooner than one of length
+// p: the descent of the default paper-case1 table took 55 ns instead of
+// 77 ns per point, taking 3 000 points in turn (the bench's best-of-repeat
+// time, where the branches are predicted, hardly changed).
+inline double TreeDot(const double* a, const double* theta, int p) noexcept {
+  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+  int i = 0;
+  for (; i + 4 <= p; i += 4) {
+    s0 += a[i] * theta[i];
+    s1 += a[i + 1] * theta[i + 1];
+    s2 += a[i + 2] * theta[i + 2];
+    s3 += a[i + 3] * theta[i + 3];
+  }
+  if (i < p) s0 += a[i] * theta[i];
+  if (i + 1 < p) s1 += a[i + 1] * theta[i + 1];
+  if (i + 2 < p) s2 += a[i + 2] * theta[i + 2];
+  return (s0 + s1) + (s2 + s3);
+}
+
 // The leaf of theta: node i sends theta left when tree_normal_i' theta <=
-// tree_offset_i (the sum in index order). Counts the nodes visited.
+// tree_offset_i (TreeDot). Counts the nodes visited.
 inline std::int32_t DescendTree(const regions::Table& t, const double* theta, int* nodes) noexcept {
   const int p = t.parameter_dim;
   std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
   while (code >= 0) {
-    const double* a = &t.tree_normal[static_cast<std::size_t>(code) * p];
-    double v = 0;
-    for (int i = 0; i < p; ++i) v += a[i] * theta[i];
+    const double v = TreeDot(&t.tree_normal[static_cast<std::size_t>(code) * p], theta, p);
     ++*nodes;
     code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
   }
@@ -132,6 +151,7 @@ inline std::int32_t DescendTree(const regions::Table& t, const double* theta, in
 
 }  // namespace
 
+// s_j (a_h' theta - b_h) for the signed halfspace index s (> 0: violated).
 double SignedViolation(const regions::Table& t, std::int32_t s, const double* theta) noexcept {
   const int p = t.parameter_dim;
   const std::int32_t h = s >= 0 ? s : ~s;
@@ -278,12 +298,45 @@ void RegionLocator::Setup(const regions::Table& t) {
       for (int i = 0; i <= p_; ++i) dst[kLanes * i + lane] = RegionRows(r)[kLanes * i];
     }
   }
+  // Lead blocks (tables with lead rows): entry c's lead rows packed as one
+  // block (padding rows always hold), and the first lead row replaces the
+  // region's first row in the screen.
+  lead_blocks_.clear();
+  if (t.lead_begin.empty()) return;
+  lead_blocks_.assign(t.leaf_region.size() * stride_, 0.0);
+  for (std::int32_t f = 0; f < F; ++f) {
+    for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
+      double* blk = &lead_blocks_[static_cast<std::size_t>(c) * stride_];
+      const std::int32_t lb = t.lead_begin[c], le = t.lead_begin[c + 1];
+      for (int lane = 0; lane < kLanes; ++lane) {
+        if (lb + lane >= le) {
+          blk[kLanes * p_ + lane] = std::numeric_limits<double>::infinity();
+          continue;
+        }
+        const std::int32_t s = t.lead_halfspace[lb + lane];
+        const std::int32_t h = s >= 0 ? s : ~s;
+        const double sign = s >= 0 ? 1.0 : -1.0;
+        for (int i = 0; i < p_; ++i)
+          blk[kLanes * i + lane] = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
+        blk[kLanes * p_ + lane] = sign * t.halfspace_offset[h];
+      }
+      if (le == lb) continue;  // the screen keeps the region's first row
+      const std::int32_t k = c - t.leaf_begin[f];
+      double* dst = &screens_[(static_cast<std::size_t>(screen_begin_[f]) + k / kLanes) * stride_];
+      for (int i = 0; i <= p_; ++i) dst[kLanes * i + k % kLanes] = blk[kLanes * i];
+    }
+  }
 }
 
 void RegionLocator::PrefetchRegion(std::int32_t r, int blocks) const noexcept {
   const char* rows = reinterpret_cast<const char*>(RegionRows(r));
   const int bytes = std::min(blocks, RegionBlocks(r)) * stride_ * static_cast<int>(sizeof(double));
   for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
+}
+
+void RegionLocator::PrefetchLead(std::int32_t c) const noexcept {
+  const char* rows = reinterpret_cast<const char*>(&lead_blocks_[static_cast<std::size_t>(c) * stride_]);
+  for (int off = 0; off < stride_ * static_cast<int>(sizeof(double)); off += 64) __builtin_prefetch(rows + off);
 }
 
 LocateResult RegionLocator::Locate(const double* theta) const noexcept {
@@ -309,9 +362,20 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
     const int n = ScreenPassing(screen, from, to, p_, stride_, theta, tol, passed);
     res.halfspace_tests += kLanes * ((to - from + kLanes - 1) / kLanes);
     for (int k = 0; k < n; ++k) {
-      // (two blocks: a wrong candidate is usually rejected there)
-      if (k + kPrefetchAhead < n) PrefetchRegion(t.leaf_region[first + passed[k + kPrefetchAhead]], 2);
-      const std::int32_t r = t.leaf_region[first + passed[k]];
+      const std::int32_t c = first + passed[k];
+      if (!lead_blocks_.empty() && from > 0) {
+        // Past the first group (where a hit usually is, and the lead block
+        // would only add a block to its test): the lead block (a wrong
+        // candidate is usually rejected there), then the region's rows.
+        if (k + kPrefetchAhead < n) PrefetchLead(first + passed[k + kPrefetchAhead]);
+        res.halfspace_tests += kLanes;
+        if (TestBlocks(&lead_blocks_[static_cast<std::size_t>(c) * stride_], 1, p_, stride_, theta, tol) < 0)
+          continue;
+      } else if (k + kPrefetchAhead < n) {
+        // (two blocks: a wrong candidate is usually rejected there)
+        PrefetchRegion(t.leaf_region[first + passed[k + kPrefetchAhead]], 2);
+      }
+      const std::int32_t r = t.leaf_region[c];
       const int tested = TestBlocks(RegionRows(r), RegionBlocks(r), p_, stride_, theta, tol);
       res.halfspace_tests += kLanes * (tested >= 0 ? tested : -tested);
       if (tested >= 0) {
@@ -382,7 +446,7 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
 }
 
 std::size_t RegionLocator::bytes() const {
-  return (blocks_.size() + screens_.size()) * sizeof(double) +
+  return (blocks_.size() + screens_.size() + lead_blocks_.size()) * sizeof(double) +
          (block_begin_.size() + row_index_.size() + screen_begin_.size()) * sizeof(std::int32_t);
 }
 

@@ -30,7 +30,7 @@ std::size_t Table::PayloadBytes() const {
          Bytes(region_halfspace) + Bytes(region_law) + Bytes(active_begin) +
          Bytes(active_row) + Bytes(law_gain) + Bytes(law_offset) + Bytes(tree_normal) +
          Bytes(tree_offset) + Bytes(tree_left) + Bytes(tree_right) + Bytes(leaf_begin) +
-         Bytes(leaf_region);
+         Bytes(leaf_region) + Bytes(lead_begin) + Bytes(lead_halfspace);
 }
 
 std::string Table::Validate() const {
@@ -75,6 +75,21 @@ std::string Table::Validate() const {
   if (!ValidCsr(leaf_begin, leaves, leaf_region.size())) return "leaf offsets corrupt";
   for (std::int32_t r : leaf_region)
     if (r < 0 || static_cast<std::size_t>(r) >= R) return "leaf region index out of range";
+  if (lead_begin.empty()) {
+    if (!lead_halfspace.empty()) return "lead rows without offsets";
+  } else {
+    if (!ValidCsr(lead_begin, leaf_region.size(), lead_halfspace.size())) return "lead offsets corrupt";
+    for (std::size_t c = 0; c < leaf_region.size(); ++c) {
+      if (lead_begin[c + 1] - lead_begin[c] > kMaxLeadRows) return "too many lead rows";
+      const std::int32_t r = leaf_region[c];
+      for (std::int32_t k = lead_begin[c]; k < lead_begin[c + 1]; ++k) {
+        bool own = false;  // a lead row must be one of the region's rows
+        for (std::int32_t j = region_begin[r]; j < region_begin[r + 1] && !own; ++j)
+          own = region_halfspace[j] == lead_halfspace[k];
+        if (!own) return "lead row not a row of its region";
+      }
+    }
+  }
   // Children point strictly forward (node i -> child > i), so the tree is
   // acyclic and every descent terminates in at most `nodes` steps.
   for (std::size_t i = 0; i < nodes; ++i) {

@@ -135,10 +135,11 @@ void Describe(Io<Archive>& io, ControllerData& d) {
   Describe(io, d.qp);
 }
 
-// Table class version 1. A later version adds fields under
-// `if (version >= 2)` so that version-1 files keep loading.
+// Table class versions: 1, then 2 adds the lead rows at the end. A later
+// version adds fields under `if (version >= 3)` so that older files keep
+// loading.
 template <class Archive>
-void Describe(Io<Archive>& io, Table& t, unsigned /*version*/) {
+void Describe(Io<Archive>& io, Table& t, unsigned version) {
   io.Str("scenario", t.scenario);
   io.Str("tool_version", t.tool_version);
   io.Str("build_info", t.build_info);
@@ -167,6 +168,10 @@ void Describe(Io<Archive>& io, Table& t, unsigned /*version*/) {
   io.Vec("leaf_region", t.leaf_region);
   io.Val("tree_depth", t.tree_depth);
   io.Val("membership_tolerance", t.membership_tolerance);
+  if (version >= 2) {
+    io.Vec("lead_begin", t.lead_begin);
+    io.Vec("lead_halfspace", t.lead_halfspace);
+  }
 }
 
 constexpr unsigned kArchiveFlags = boost::archive::no_header | boost::archive::no_codecvt;

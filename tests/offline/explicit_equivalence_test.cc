@@ -65,19 +65,31 @@ double ReferenceMaxViolation(const regions::Table& t, int r, const Eigen::Vector
 // and on points put at the membership tolerance of a facet (where a
 // differently rounded row sum would flip the answer), the same largest
 // violation and argmax.
+// The table's lead rows only change the work: a locator on the table
+// without them finds the same region and leaf (tests counted for both).
 void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned seed) {
-  online::RegionLocator loc;
+  ASSERT_FALSE(t.lead_begin.empty()) << "the builder stores lead rows";
+  online::RegionLocator loc, plain;
   loc.Setup(t);
+  regions::Table no_leads = t;
+  no_leads.lead_begin.clear();
+  no_leads.lead_halfspace.clear();
+  plain.Setup(no_leads);
   std::mt19937_64 rng(seed);
   Eigen::VectorXd th(t.parameter_dim);
-  long boundary = 0, boundary_inside = 0, misses = 0;
+  long boundary = 0, boundary_inside = 0, misses = 0, tests = 0, plain_tests = 0;
   for (int k = 0; k < points; ++k) {
     for (int i = 0; i < t.parameter_dim; ++i)
       th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
     online::LocateResult a = online::Locate(t, th.data());
     online::LocateResult b = loc.Locate(th.data());
+    const online::LocateResult c = plain.Locate(th.data());
     ASSERT_EQ(a.region, b.region);
     ASSERT_EQ(a.leaf, b.leaf);
+    ASSERT_EQ(a.region, c.region);
+    ASSERT_EQ(a.leaf, c.leaf);
+    tests += b.halfspace_tests;
+    plain_tests += c.halfspace_tests;
     if (a.region < 0) {
       // A miss: the fallback's warm start, packed vs stored.
       if (a.leaf >= 0) {
@@ -102,6 +114,7 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     b = loc.Locate(th.data());
     ASSERT_EQ(a.region, b.region) << "facet point " << k;
     ASSERT_EQ(a.leaf, b.leaf);
+    ASSERT_EQ(a.region, plain.Locate(th.data()).region) << "facet point " << k;
     ++boundary;
     boundary_inside += a.region == r;
     std::int32_t ra = 0, rb = 0;
@@ -111,8 +124,10 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(online::InRegion(t, r, th.data()), loc.Contains(r, th.data()));
   }
   std::printf("packed locator: %d random points (%ld misses, nearest region compared), %ld facet "
-              "points (%ld still inside their region): identical to the reference\n",
-              points, misses, boundary, boundary_inside);
+              "points (%ld still inside their region): identical to the reference, with and "
+              "without lead rows (%.1f vs %.1f rows tested per random point)\n",
+              points, misses, boundary, boundary_inside, static_cast<double>(tests) / points,
+              static_cast<double>(plain_tests) / points);
   EXPECT_GT(boundary, points / 10);
   // Both sides of the tolerance were exercised.
   EXPECT_GT(boundary_inside, 0);

@@ -353,6 +353,7 @@ int RunInspect(const Argv& argv) {
             {"tree_leaves", t.num_leaves()},
             {"max_leaf_candidates", max_leaf},
             {"mean_leaf_candidates", t.num_leaves() ? double(t.leaf_region.size()) / t.num_leaves() : 0.0},
+            {"lead_rows", t.lead_halfspace.size()},
             {"bytes", t.PayloadBytes()},
             {"bytes_per_region", t.num_regions() ? double(t.PayloadBytes()) / t.num_regions() : 0.0},
             {"parameter_dim", t.parameter_dim},
@@ -374,9 +375,9 @@ int RunInspect(const Argv& argv) {
     std::cout << j.dump(2) << "\n";
   } else {
     std::printf("%s: %d regions, %d laws, %d halfspaces, tree depth %d (%d nodes, %d leaves, <= %d "
-                "candidates per leaf), %zu bytes, p = %d, %s\n",
+                "candidates per leaf, %zu lead rows), %zu bytes, p = %d, %s\n",
                 a.positional()[0].c_str(), t.num_regions(), t.num_laws(), t.num_halfspaces(),
-                t.tree_depth, t.num_nodes(), t.num_leaves(), max_leaf, t.PayloadBytes(),
+                t.tree_depth, t.num_nodes(), t.num_leaves(), max_leaf, t.lead_halfspace.size(), t.PayloadBytes(),
                 t.parameter_dim, t.complete ? "complete" : "partial (fallback outside)");
     std::printf("  %s\n", t.build_info.c_str());
   }

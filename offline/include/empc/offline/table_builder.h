@@ -57,7 +57,8 @@ struct TableBuildSummary {
   double mean_leaf_candidates = 0;
   int max_leaf_candidates = 0;
   double seconds = 0;
-  double box_seconds = 0, tree_seconds = 0, order_seconds = 0;  ///< phases
+  /// Phases: bounding boxes, tree, order (candidate and row order, lead rows).
+  double box_seconds = 0, tree_seconds = 0, order_seconds = 0;
   long lp_solves = 0;
 };
 

@@ -15,9 +15,14 @@
 ///   block b: v = sum_i A_b[:, i] theta_i - c_b   (4 rows at once),
 ///   region r holds theta  <=>  every v <= membership_tolerance.
 ///
-/// Per leaf it also keeps a screen: the first stored row of every candidate
-/// (the builder puts the row that rejects most often first), four
-/// candidates per block, contiguous. Locate streams through it and gives the
+/// Per leaf it also keeps a screen: the first row of every candidate, four
+/// candidates per block, contiguous: the candidate's first lead row when
+/// the table has lead rows (regions::Table::lead_halfspace: the rows that
+/// within this leaf's cell reject most), else its first stored row (the
+/// builder puts the row that rejects most often over the whole domain
+/// first). Past the leaf's first four candidates (where a hit usually is), a
+/// candidate that passes the screen has its lead block (its lead rows, one
+/// block) tested before its region's rows. Locate streams through it and gives the
 /// full test only to the candidates whose first row holds, with their rows
 /// prefetched a few candidates ahead: a leaf of thousands of candidates
 /// costs one sequential pass plus the survivors, instead of thousands of
@@ -25,7 +30,9 @@
 /// candidates at that same row, so the answer does not change).
 ///
 /// Same answer as online::Locate, bit for bit: the same tree, the same leaf
-/// order, the same row order, and the same arithmetic per row (the sum over
+/// order, and the same arithmetic per row (a screen or lead row is a row of
+/// the region packed like the others, so it rejects exactly where the
+/// region's own copy of it would) (the sum over
 /// i in index order, products and sums rounded separately: the kernel is
 /// compiled with -ffp-contract=off). A region's row count is padded to a
 /// multiple of four with rows 0' theta <= inf that always hold. halfspace_tests
@@ -111,6 +118,8 @@ class RegionLocator {
   int RegionBlocks(std::int32_t r) const { return block_begin_[r + 1] - block_begin_[r]; }
   // Prefetches the first `blocks` blocks of region r (read by a test next).
   void PrefetchRegion(std::int32_t r, int blocks) const noexcept;
+  // Prefetches the lead block of leaf entry c.
+  void PrefetchLead(std::int32_t c) const noexcept;
 
   const regions::Table* table_ = nullptr;
   int p_ = 0;
@@ -120,6 +129,7 @@ class RegionLocator {
   std::vector<std::int32_t> row_index_;    // blocks x 4 signed indices (padding: kPadRow)
   std::vector<std::int32_t> screen_begin_;  // leaves + 1, in blocks
   std::vector<double> screens_;             // per leaf: its candidates' first rows, 4 per block
+  std::vector<double> lead_blocks_;         // per leaf entry: its lead rows, one block (or empty)
 };
 
 }  // namespace empc::online

@@ -16,9 +16,16 @@
 ///
 /// Point location: a binary tree whose internal node i tests
 ///     tree_normal_i' theta <= tree_offset_i  ->  left child, else right,
-/// (children >= 0 are nodes, child < 0 is leaf ~child). A leaf lists
-/// candidate regions; a candidate is used only after its halfspaces prove
-/// that theta lies in it (the table may cover only part of the domain).
+/// (children >= 0 are nodes, child < 0 is leaf ~child). The product is
+/// defined to the last bit, so that every evaluator sends a point on a
+/// hyperplane the same way: partial sums s_l over the components l, l + 4,
+/// l + 8, ... in that order (products and sums rounded separately), then
+/// (s_0 + s_1) + (s_2 + s_3). A leaf lists candidate regions; a candidate is
+/// used only after its halfspaces prove that theta lies in it (the table may
+/// cover only part of the domain).
+///
+/// Format versions: 1, the fields above; 2 adds the leaf entries' lead rows
+/// (lead_begin, lead_halfspace), a speed hint that version-1 files lack.
 
 #include <cstdint>
 #include <string>
@@ -29,7 +36,9 @@
 namespace empc::regions {
 
 /// Bumped when the layout changes; older versions stay loadable (regions_io).
-inline constexpr std::uint32_t kTableFormatVersion = 1;
+inline constexpr std::uint32_t kTableFormatVersion = 2;
+/// Most lead rows per leaf entry (one packed block of the locator).
+inline constexpr int kMaxLeadRows = 4;
 
 struct Table {
   // ---- identity ------------------------------------------------------------
@@ -72,6 +81,15 @@ struct Table {
   std::vector<std::int32_t> leaf_begin;   ///< leaves + 1 offsets into leaf_region
   std::vector<std::int32_t> leaf_region;  ///< candidate regions per leaf
   std::int32_t tree_depth = 0;
+  /// Lead rows of leaf entry c (an index into leaf_region): the signed
+  /// halfspaces lead_halfspace[lead_begin[c] .. lead_begin[c + 1]), at most
+  /// kMaxLeadRows, all rows of region leaf_region[c], that within the leaf's
+  /// cell most often reject a point outside the region (the first alone
+  /// rejects most). The locator tests them first. They only save work: a
+  /// point is in the region when every row of the region holds. Both empty
+  /// when the table has none (format version 1).
+  std::vector<std::int32_t> lead_begin;      ///< leaf entries + 1, or empty
+  std::vector<std::int32_t> lead_halfspace;
   /// Tolerance of the membership test  s a'theta <= s b + tol (|a| = 1).
   double membership_tolerance = 1e-9;
 
