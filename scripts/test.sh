@@ -17,7 +17,8 @@
 #    code as the smaller tables); case 1's full partition and the mp-QP
 #    property tests still run;
 #  - reduced: the CGAL oracle tests check every third problem of each
-#    family and one n = 40 MPC-like problem (qp_cgal_oracle_test.cc), the
+#    family and none of the n = 40 MPC-like ones (qp_cgal_oracle_test.cc;
+#    one took ~35 s under ASan in CGAL's exact arithmetic), the
 #    random textbook mp-QPs use 25 000 oracle points instead of 1e5
 #    (mpqp_textbook_test.cc); both via __SANITIZE_ADDRESS__.
 set -euo pipefail

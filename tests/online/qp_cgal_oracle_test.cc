@@ -508,9 +508,10 @@ void Report(const char* family) {
 
 // Under AddressSanitizer CGAL's rational arithmetic runs ~50x slower: the
 // sanitized pass generates every problem (same seeds, same sequence) but
-// checks every third one of each family and only one of the n = 40
-// MPC-like problems (the solver code paths are the same; the Release pass
-// checks them all: >= 440 problems).
+// checks every third one of each family and none of the n = 40 MPC-like
+// problems (one took ~35 s there, in CGAL's exact arithmetic; the solver
+// code paths are the same, and the Release pass checks them all: >= 440
+// problems).
 #if defined(__SANITIZE_ADDRESS__)
 constexpr bool kSanitized = true;
 #else
@@ -537,10 +538,10 @@ TEST(online_QpCgalOracle, RandomGeneric) {
 
 TEST(online_QpCgalOracle, MpcLike) {
   std::mt19937 rng(Seed(4242u));
-  for (int t = 0; t < (kSanitized ? 52 : 60); ++t) {
+  for (int t = 0; t < (kSanitized ? 50 : 60); ++t) {
     const int n = t < 50 ? 10 + 2 * (t % 6) : 40;
     const auto qp = RandomMpcLike(n, rng, false, 0.0);
-    if (kSanitized ? (t % 3 == 0 && n < 40) || t == 50 : true)
+    if (Checked(t))
       CheckAgainstCgal(qp, "mpc #" + std::to_string(t));
   }
   Report("mpc-like");
