@@ -298,32 +298,21 @@ void RegionLocator::Setup(const regions::Table& t) {
       for (int i = 0; i <= p_; ++i) dst[kLanes * i + lane] = RegionRows(r)[kLanes * i];
     }
   }
-  // Lead blocks (tables with lead rows): entry c's lead rows packed as one
-  // block (padding rows always hold), and the first lead row replaces the
-  // region's first row in the screen.
-  lead_blocks_.clear();
+  // Tables with lead rows: an entry's first lead row replaces its region's
+  // first row in the screen (its other lead rows are read from the table's
+  // halfspace matrix: no copy).
   if (t.lead_begin.empty()) return;
-  lead_blocks_.assign(t.leaf_region.size() * stride_, 0.0);
   for (std::int32_t f = 0; f < F; ++f) {
     for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
-      double* blk = &lead_blocks_[static_cast<std::size_t>(c) * stride_];
-      const std::int32_t lb = t.lead_begin[c], le = t.lead_begin[c + 1];
-      for (int lane = 0; lane < kLanes; ++lane) {
-        if (lb + lane >= le) {
-          blk[kLanes * p_ + lane] = std::numeric_limits<double>::infinity();
-          continue;
-        }
-        const std::int32_t s = t.lead_halfspace[lb + lane];
-        const std::int32_t h = s >= 0 ? s : ~s;
-        const double sign = s >= 0 ? 1.0 : -1.0;
-        for (int i = 0; i < p_; ++i)
-          blk[kLanes * i + lane] = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
-        blk[kLanes * p_ + lane] = sign * t.halfspace_offset[h];
-      }
-      if (le == lb) continue;  // the screen keeps the region's first row
+      if (t.lead_begin[c + 1] == t.lead_begin[c]) continue;  // the region's first row stays
+      const std::int32_t s = t.lead_halfspace[t.lead_begin[c]];
+      const std::int32_t h = s >= 0 ? s : ~s;
+      const double sign = s >= 0 ? 1.0 : -1.0;
       const std::int32_t k = c - t.leaf_begin[f];
       double* dst = &screens_[(static_cast<std::size_t>(screen_begin_[f]) + k / kLanes) * stride_];
-      for (int i = 0; i <= p_; ++i) dst[kLanes * i + k % kLanes] = blk[kLanes * i];
+      for (int i = 0; i < p_; ++i)
+        dst[kLanes * i + k % kLanes] = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
+      dst[kLanes * p_ + k % kLanes] = sign * t.halfspace_offset[h];
     }
   }
 }
@@ -332,11 +321,6 @@ void RegionLocator::PrefetchRegion(std::int32_t r, int blocks) const noexcept {
   const char* rows = reinterpret_cast<const char*>(RegionRows(r));
   const int bytes = std::min(blocks, RegionBlocks(r)) * stride_ * static_cast<int>(sizeof(double));
   for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
-}
-
-void RegionLocator::PrefetchLead(std::int32_t c) const noexcept {
-  const char* rows = reinterpret_cast<const char*>(&lead_blocks_[static_cast<std::size_t>(c) * stride_]);
-  for (int off = 0; off < stride_ * static_cast<int>(sizeof(double)); off += 64) __builtin_prefetch(rows + off);
 }
 
 LocateResult RegionLocator::Locate(const double* theta) const noexcept {
@@ -363,17 +347,19 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
     res.halfspace_tests += kLanes * ((to - from + kLanes - 1) / kLanes);
     for (int k = 0; k < n; ++k) {
       const std::int32_t c = first + passed[k];
-      if (!lead_blocks_.empty() && from > 0) {
-        // Past the first group (where a hit usually is, and the lead block
-        // would only add a block to its test): the lead block (a wrong
-        // candidate is usually rejected there), then the region's rows.
-        if (k + kPrefetchAhead < n) PrefetchLead(first + passed[k + kPrefetchAhead]);
-        res.halfspace_tests += kLanes;
-        if (TestBlocks(&lead_blocks_[static_cast<std::size_t>(c) * stride_], 1, p_, stride_, theta, tol) < 0)
-          continue;
-      } else if (k + kPrefetchAhead < n) {
-        // (two blocks: a wrong candidate is usually rejected there)
-        PrefetchRegion(t.leaf_region[first + passed[k + kPrefetchAhead]], 2);
+      // (two blocks: a wrong candidate is usually rejected there)
+      if (k + kPrefetchAhead < n) PrefetchRegion(t.leaf_region[first + passed[k + kPrefetchAhead]], 2);
+      if (from > 0 && !t.lead_begin.empty()) {
+        // Past the first group (where a hit usually is, and would only pay
+        // for them): the entry's other lead rows (the first is the
+        // screen's), which usually reject a wrong candidate, then the
+        // region's rows.
+        bool rejected = false;
+        for (std::int32_t j = t.lead_begin[c] + 1; j < t.lead_begin[c + 1] && !rejected; ++j) {
+          ++res.halfspace_tests;
+          rejected = SignedViolation(t, t.lead_halfspace[j], theta) > tol;
+        }
+        if (rejected) continue;
       }
       const std::int32_t r = t.leaf_region[c];
       const int tested = TestBlocks(RegionRows(r), RegionBlocks(r), p_, stride_, theta, tol);
@@ -446,7 +432,7 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
 }
 
 std::size_t RegionLocator::bytes() const {
-  return (blocks_.size() + screens_.size() + lead_blocks_.size()) * sizeof(double) +
+  return (blocks_.size() + screens_.size()) * sizeof(double) +
          (block_begin_.size() + row_index_.size() + screen_begin_.size()) * sizeof(std::int32_t);
 }
 

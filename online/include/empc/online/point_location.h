@@ -21,8 +21,10 @@
 /// within this leaf's cell reject most), else its first stored row (the
 /// builder puts the row that rejects most often over the whole domain
 /// first). Past the leaf's first four candidates (where a hit usually is), a
-/// candidate that passes the screen has its lead block (its lead rows, one
-/// block) tested before its region's rows. Locate streams through it and gives the
+/// candidate that passes the screen has its other lead rows tested, from
+/// the table's halfspace matrix, before its region's rows. (A packed copy
+/// of the lead rows, a block per leaf entry, was as fast and tripled the
+/// locator's memory: the leaves hold up to 32 entries per region.) Locate streams through it and gives the
 /// full test only to the candidates whose first row holds, with their rows
 /// prefetched a few candidates ahead: a leaf of thousands of candidates
 /// costs one sequential pass plus the survivors, instead of thousands of
@@ -118,8 +120,6 @@ class RegionLocator {
   int RegionBlocks(std::int32_t r) const { return block_begin_[r + 1] - block_begin_[r]; }
   // Prefetches the first `blocks` blocks of region r (read by a test next).
   void PrefetchRegion(std::int32_t r, int blocks) const noexcept;
-  // Prefetches the lead block of leaf entry c.
-  void PrefetchLead(std::int32_t c) const noexcept;
 
   const regions::Table* table_ = nullptr;
   int p_ = 0;
@@ -129,7 +129,6 @@ class RegionLocator {
   std::vector<std::int32_t> row_index_;    // blocks x 4 signed indices (padding: kPadRow)
   std::vector<std::int32_t> screen_begin_;  // leaves + 1, in blocks
   std::vector<double> screens_;             // per leaf: its candidates' first rows, 4 per block
-  std::vector<double> lead_blocks_;         // per leaf entry: its lead rows, one block (or empty)
 };
 
 }  // namespace empc::online
