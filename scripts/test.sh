@@ -8,8 +8,11 @@
 #    and EMPC_WITH_MPI off), so no cli_*, mpi_* or qp_dump tests: they drive
 #    the same library code that the unit tests run sanitized, through shell
 #    scripts that take ~4 min of CPU under ASan, and their compile is another
-#    ~4 min. The C API test still runs: its fixture table and trajectory are
-#    built by the Release empc (EMPC_FIXTURE_EMPC);
+#    ~4 min (the C API test still runs: its fixture table and trajectory are
+#    built by the Release empc, EMPC_FIXTURE_EMPC); and the model layer's
+#    formula tests (EMPC_SKIP_MODEL_FORMULA_TESTS: closed form vs autodiff,
+#    finite differences, RK4, NLopt trims; the code they check runs
+#    sanitized in every MPC build and closed loop of the other tests);
 #  - skipped: "install" (re-tests packaging, not memory safety), the full
 #    N = 5 partitions of paper cases 2 and 3 with their 1e5-point oracles
 #    (~160 s CPU under ASan) and the deep tree test of a 2 000-region
@@ -34,7 +37,8 @@ ctest --test-dir build --output-on-failure -j"$(nproc)"
 phase "sanitized build"
 cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O1 \
       -DCMAKE_C_FLAGS_RELEASE=-O1 -DEMPC_SANITIZE=ON -DEMPC_BUILD_BENCHMARKS=OFF \
-      -DEMPC_BUILD_TOOLS=OFF -DEMPC_WITH_MPI=OFF -DEMPC_FIXTURE_EMPC="$PWD/build/bin/empc" >/dev/null
+      -DEMPC_BUILD_TOOLS=OFF -DEMPC_WITH_MPI=OFF -DEMPC_FIXTURE_EMPC="$PWD/build/bin/empc" \
+      -DEMPC_SKIP_MODEL_FORMULA_TESTS=ON >/dev/null
 cmake --build build-asan -j"$(nproc)"
 phase "sanitized tests"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

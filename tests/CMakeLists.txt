@@ -22,14 +22,22 @@ target_compile_definitions(regions_table_io_test PRIVATE
                            EMPC_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 # ---- offline: model ----------------------------------------------------------
-empc_add_gtest(offline_model_test SOURCES offline/trms_model_test.cc
-               LIBS empc::offline)
-empc_add_gtest(offline_linearization_test SOURCES offline/linearization_test.cc
-               LIBS empc::offline)
-empc_add_gtest(offline_discretization_test SOURCES offline/discretization_test.cc
-               LIBS empc::offline)
-empc_add_gtest(offline_trim_test SOURCES offline/trim_test.cc
-               LIBS empc::offline LABELS trim)
+# The model layer's formula checks (closed form vs autodiff, finite
+# differences, fine RK4, NLopt) are arithmetic on small Eigen objects; the
+# code they check runs sanitized in every MPC build and closed loop of the
+# other tests. The sanitized pass of scripts/test.sh skips compiling them
+# (~1 min of CPU under ASan), the Release pass runs them.
+option(EMPC_SKIP_MODEL_FORMULA_TESTS "Do not build the model layer's formula tests" OFF)
+if(NOT EMPC_SKIP_MODEL_FORMULA_TESTS)
+  empc_add_gtest(offline_model_test SOURCES offline/trms_model_test.cc
+                 LIBS empc::offline)
+  empc_add_gtest(offline_linearization_test SOURCES offline/linearization_test.cc
+                 LIBS empc::offline)
+  empc_add_gtest(offline_discretization_test SOURCES offline/discretization_test.cc
+                 LIBS empc::offline)
+  empc_add_gtest(offline_trim_test SOURCES offline/trim_test.cc
+                 LIBS empc::offline LABELS trim)
+endif()
 
 # ---- offline: MPC formulation --------------------------------------------------
 empc_add_gtest(offline_mpc_formulation_test SOURCES offline/mpc_formulation_test.cc
