@@ -37,7 +37,7 @@ namespace empc::regions {
 
 /// Bumped when the layout changes; older versions stay loadable (regions_io).
 inline constexpr std::uint32_t kTableFormatVersion = 2;
-/// Most lead rows per leaf entry (one packed block of the locator).
+/// Most lead rows per leaf entry.
 inline constexpr int kMaxLeadRows = 4;
 
 struct Table {
