@@ -2,6 +2,7 @@
 #include "empc/regions/controller_data.h"
 
 #include <cmath>
+#include <cstdint>
 
 namespace empc::regions {
 
@@ -18,8 +19,12 @@ std::string ControllerData::Validate() const {
   for (std::size_t i = 0; i < m; ++i)
     if (!(u_min[i] <= u_e[i] && u_e[i] <= u_max[i]))
       return "equilibrium input outside the input bounds";
-  if (qp.num_variables != num_inputs * horizon) return "QP size is not m N";
-  if (qp.num_parameters != parameter_dim()) return "QP parameter dimension is not n_x + 2p";
+  // In 64 bits: the dimensions come from a file, and m N or n_x + 2p could
+  // overflow 32 (found by fuzz/table_loader_fuzzer). Once these match the
+  // QP's (32-bit) sizes, parameter_dim() cannot overflow.
+  if (qp.num_variables != std::int64_t{num_inputs} * horizon) return "QP size is not m N";
+  if (qp.num_parameters != std::int64_t{num_states} + 2 * std::int64_t{num_outputs})
+    return "QP parameter dimension is not n_x + 2p";
   const std::string q = qp.Validate();
   return q.empty() ? q : "qp: " + q;
 }

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 #include "empc/regions/qp_data.h"
 
+#include "empc/regions/controller_data.h"
+
 #include <gtest/gtest.h>
 
 #include <limits>
@@ -40,6 +42,30 @@ TEST(ParametricQp, RejectsWrongSizesAndNonFinite) {
   q = SmallQp();
   q.H[1] = 1;  // asymmetric
   EXPECT_NE(q.Validate(), "");
+}
+
+// Dimensions read from a file: m N must not overflow 32 bits (the table
+// loader's fuzzer found a file where it did: undefined behaviour, and a
+// wrapped product that matched the QP's size). 65 537^2 wraps to 131 073.
+TEST(ControllerData, HugeDimensionsAreRejectedWithoutOverflow) {
+  ControllerData d;
+  d.num_states = 6;
+  d.num_outputs = 2;
+  d.num_inputs = 65537;
+  d.horizon = 65537;
+  d.sampling_time = 0.02;
+  d.x_e.assign(6, 0.0);
+  d.u_e.assign(d.num_inputs, 0.0);
+  d.u_min.assign(d.num_inputs, -1.0);
+  d.u_max.assign(d.num_inputs, 1.0);
+  d.y_e.assign(2, 0.0);
+  d.y_min.assign(2, -1.0);
+  d.y_max.assign(2, 1.0);
+  d.sigma0.assign(2, 0.0);
+  d.qp = SmallQp();
+  d.qp.num_variables = 131073;  // the wrapped 32-bit product
+  d.qp.num_parameters = 10;
+  EXPECT_EQ(d.Validate(), "QP size is not m N");
 }
 
 }  // namespace
