@@ -350,10 +350,10 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
       // (two blocks: a wrong candidate is usually rejected there)
       if (k + kPrefetchAhead < n) PrefetchRegion(t.leaf_region[first + passed[k + kPrefetchAhead]], 2);
       if (from > 0 && !t.lead_begin.empty()) {
-        // Past the first group (where a hit usually is, and would only pay
-        // for them): the entry's other lead rows (the first is the
-        // screen's), which usually reject a wrong candidate, then the
-        // region's rows.
+        // Past the first group of four (where a hit usually is, and lead
+        // rows would only add to its test): the entry's other lead rows
+        // (the first is the screen's), which usually reject a wrong
+        // candidate, then the region's rows.
         bool rejected = false;
         for (std::int32_t j = t.lead_begin[c] + 1; j < t.lead_begin[c + 1] && !rejected; ++j) {
           ++res.halfspace_tests;
