@@ -21,6 +21,7 @@
 #include "empc/online/active_set_qp.h"
 #include "mpqp_internal.h"
 #include "mpqp_lp.h"
+#include "parallel_for.h"
 
 namespace empc::offline {
 namespace internal {
@@ -386,28 +387,6 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     R->k = S.zu_o;
   }
   return true;
-}
-
-template <class Fn>
-void ParallelFor(int threads, int count, Fn&& fn) {
-  // Small levels run serially: a thread start costs more than a few tasks.
-  if (threads <= 1 || count < 16) {
-    for (int i = 0; i < count; ++i) fn(i, 0);
-    return;
-  }
-  std::atomic<int> next{0};
-  auto body = [&](int tid) {
-    for (;;) {
-      const int i = next.fetch_add(1);
-      if (i >= count) break;
-      fn(i, tid);
-    }
-  };
-  std::vector<std::thread> pool;
-  const int t = std::min(threads, count);
-  for (int i = 1; i < t; ++i) pool.emplace_back(body, i);
-  body(0);
-  for (auto& th : pool) th.join();
 }
 
 std::size_t PeakRss() {

@@ -2,7 +2,6 @@
 #include "empc/offline/table_builder.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <functional>
@@ -16,6 +15,7 @@
 #include <unordered_map>
 
 #include "mpqp_lp.h"
+#include "parallel_for.h"
 #include "empc/online/explicit_controller.h"
 
 namespace empc::offline {
@@ -35,6 +35,11 @@ struct KeyHash {
     return h;
   }
 };
+
+// Worker threads of a build (0 in the options: the hardware's).
+int Threads(const TableBuildOptions& o) {
+  return o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
 
 // A halfspace a'theta <= b.
 struct Cut {
@@ -165,8 +170,7 @@ class TreeBuilder {
       : t_(t), regions_(regions), boxes_(boxes), o_(o), p_(t.parameter_dim),
         lb_(Eigen::Map<const Eigen::VectorXd>(t.domain_lb.data(), t.parameter_dim)),
         ub_(Eigen::Map<const Eigen::VectorXd>(t.domain_ub.data(), t.parameter_dim)) {
-    const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
-    for (int i = 0; i < threads; ++i) lps_.push_back(std::make_unique<RegionLp>(lb_, ub_));
+    for (int i = 0; i < Threads(o); ++i) lps_.push_back(std::make_unique<RegionLp>(lb_, ub_));
   }
 
   void Build(regions::Table& out) {
@@ -434,18 +438,13 @@ class TreeBuilder {
     // both sides.
     std::vector<Eigen::VectorXd> far(members.size());
     if (!uncertain.empty()) {
-      const std::size_t workers = std::min<std::size_t>(lps_.size(), 1 + uncertain.size() / 64);
-      std::vector<std::thread> pool;
-      for (std::size_t w = 0; w < workers; ++w)
-        pool.emplace_back([&, w] {
-          for (std::size_t k = w; k < uncertain.size(); k += workers) {
-            const std::size_t i = uncertain[k];
-            const int est = side[i].side;
-            side[i].side = ExactSide(*lps_[w], members[i], a, b, est, &far[i]);
-            if (side[i].side == 0) (est < 0 ? side[i].right : side[i].left) = &far[i];
-          }
-        });
-      for (auto& th : pool) th.join();
+      const int workers = static_cast<int>(std::min<std::size_t>(lps_.size(), 1 + uncertain.size() / 64));
+      internal::ParallelFor(workers, static_cast<int>(uncertain.size()), [&](int k, int tid) {
+        const std::size_t i = uncertain[k];
+        const int est = side[i].side;
+        side[i].side = ExactSide(*lps_[tid], members[i], a, b, est, &far[i]);
+        if (side[i].side == 0) (est < 0 ? side[i].right : side[i].left) = &far[i];
+      });
       lp_solves_ += static_cast<long>(uncertain.size());
     }
     for (std::size_t i = 0; i < members.size(); ++i) {
@@ -620,11 +619,55 @@ std::vector<Eigen::VectorXd> OrderForEarlyExit(const TableBuildOptions& o, regio
 // region points alone (a first attempt) cut the worst case but made the
 // mean work on uniform points worse than without lead rows; this mix does
 // both.
+struct LeadScratch {
+  std::vector<std::vector<char>> violated;  // [row of r][sample]
+  std::vector<char> rejected;               // [sample]
+};
+
+// The lead rows of region r among `samples` (indices into `points`; those
+// below num_weight are weight points), greedily (see ChooseLeadRows).
+std::vector<std::int32_t> GreedyLeadRows(const regions::Table& t, std::int32_t r,
+                                         const std::vector<Eigen::VectorXd>& points,
+                                         const std::vector<int>& samples, int num_weight,
+                                         LeadScratch* w) {
+  const std::int32_t b = t.region_begin[r], e = t.region_begin[r + 1];
+  const std::size_t n = samples.size();
+  w->violated.assign(e - b, std::vector<char>(n, 0));
+  w->rejected.assign(n, 1);  // samples in r: nothing to reject
+  bool weight_outside = false;
+  for (std::size_t k = 0; k < n; ++k) {
+    for (std::int32_t j = b; j < e; ++j)
+      if (online::SignedViolation(t, t.region_halfspace[j], points[samples[k]].data()) >
+          t.membership_tolerance) {
+        w->violated[j - b][k] = 1;
+        w->rejected[k] = 0;
+      }
+    weight_outside |= samples[k] < num_weight && !w->rejected[k];
+  }
+  std::vector<std::int32_t> lead;
+  while (static_cast<int>(lead.size()) < regions::kMaxLeadRows) {
+    // The first row (the screen's) counts weight points only, when any is
+    // outside r: it screens every candidate on a miss.
+    const bool weight_only = lead.empty() && weight_outside;
+    int best = -1;
+    long best_count = 0;
+    for (std::int32_t j = b; j < e; ++j) {
+      long count = 0;
+      for (std::size_t k = 0; k < n; ++k)
+        count += w->violated[j - b][k] && !w->rejected[k] && (!weight_only || samples[k] < num_weight);
+      if (count > best_count) best_count = count, best = j;  // first of ties: stored order
+    }
+    if (best < 0) break;
+    lead.push_back(t.region_halfspace[best]);
+    for (std::size_t k = 0; k < n; ++k) w->rejected[k] |= w->violated[best - b][k];
+  }
+  return lead;
+}
+
 void ChooseLeadRows(const TableBuildOptions& o, const std::vector<Eigen::VectorXd>& weight_points,
                     const std::vector<Box>& boxes, regions::Table& t) {
   constexpr int kLeadSamples = 128;
   const int p = t.parameter_dim;
-  const double tol = t.membership_tolerance;
   std::vector<Eigen::VectorXd> points = weight_points;
   const int num_weight = static_cast<int>(points.size());
   for (std::int32_t r = 0; r < t.num_regions() && r < static_cast<std::int32_t>(boxes.size()); ++r) {
@@ -654,48 +697,11 @@ void ChooseLeadRows(const TableBuildOptions& o, const std::vector<Eigen::VectorX
   }
   // Per entry, in parallel over leaves (each leaf's entries are its own).
   std::vector<std::vector<std::int32_t>> lead(t.leaf_region.size());
-  const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
-  std::atomic<int> next_leaf{0};
-  std::vector<std::thread> pool;
-  for (int w = 0; w < threads; ++w)
-    pool.emplace_back([&] {
-      std::vector<char> rejected;
-      std::vector<std::vector<char>> violated;
-      for (int f; (f = next_leaf++) < t.num_leaves();) {
-        const std::vector<int>& samples = in_leaf[f];
-        if (samples.empty()) continue;
-        for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
-          const std::int32_t r = t.leaf_region[c], b = t.region_begin[r], e = t.region_begin[r + 1];
-          violated.assign(e - b, std::vector<char>(samples.size(), 0));
-          rejected.assign(samples.size(), 1);  // samples in r: nothing to reject
-          for (std::size_t k = 0; k < samples.size(); ++k)
-            for (std::int32_t j = b; j < e; ++j)
-              if (online::SignedViolation(t, t.region_halfspace[j], points[samples[k]].data()) > tol) {
-                violated[j - b][k] = 1;
-                rejected[k] = 0;
-              }
-          while (static_cast<int>(lead[c].size()) < regions::kMaxLeadRows) {
-            int best = -1;
-            long best_count = 0;
-            // The first row (the screen's) counts weight points only when
-            // any is outside r: it screens every candidate on a miss.
-            bool weight_only = false;
-            for (std::size_t k = 0; k < samples.size() && lead[c].empty(); ++k)
-              weight_only |= samples[k] < num_weight && !rejected[k];
-            for (std::int32_t j = b; j < e; ++j) {
-              long count = 0;
-              for (std::size_t k = 0; k < samples.size(); ++k)
-                count += violated[j - b][k] && !rejected[k] && (!weight_only || samples[k] < num_weight);
-              if (count > best_count) best_count = count, best = j;  // first of ties: stored order
-            }
-            if (best < 0) break;
-            lead[c].push_back(t.region_halfspace[best]);
-            for (std::size_t k = 0; k < samples.size(); ++k) rejected[k] |= violated[best - b][k];
-          }
-        }
-      }
-    });
-  for (auto& th : pool) th.join();
+  std::vector<LeadScratch> scratch(Threads(o));
+  internal::ParallelFor(Threads(o), t.num_leaves(), [&](int f, int tid) {
+    for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1] && !in_leaf[f].empty(); ++c)
+      lead[c] = GreedyLeadRows(t, t.leaf_region[c], points, in_leaf[f], num_weight, &scratch[tid]);
+  });
   t.lead_begin.assign(1, 0);
   t.lead_halfspace.clear();
   for (const std::vector<std::int32_t>& l : lead) {
@@ -807,34 +813,29 @@ TableBuildSummary FillTable(const std::vector<RegionInput>& regions,
   {
     const Eigen::VectorXd lb = Eigen::Map<const Eigen::VectorXd>(t.domain_lb.data(), p);
     const Eigen::VectorXd ub = Eigen::Map<const Eigen::VectorXd>(t.domain_ub.data(), p);
-    const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
-    std::vector<std::thread> pool;
-    for (int w = 0; w < threads; ++w)
-      pool.emplace_back([&, w] {
-        RegionLp lp(lb, ub);
-        for (std::size_t r = w; r < regions.size(); r += threads) {
-          Box& box = boxes[r];
-          box.lo = lb;
-          box.hi = ub;
-          box.interior = regions[r].interior.size() == p ? regions[r].interior : Eigen::VectorXd(0.5 * (lb + ub));
-          lp.Load(regions[r]);
-          for (int j = 0; j < p; ++j) {
-            if (!(ub(j) > lb(j))) continue;  // fixed component
-            const Eigen::VectorXd c = Eigen::VectorXd::Unit(p, j);
-            const double hi = lp.Max(c, box.interior, std::numeric_limits<double>::infinity());
-            if (std::isfinite(hi)) {
-              box.hi(j) = std::min(ub(j), hi + 1e-9);  // a hair wider: conservative
-              box.vertices.push_back(lp.x);
-            }
-            const double lo = -lp.Max(-c, box.interior, std::numeric_limits<double>::infinity());
-            if (std::isfinite(lo)) {
-              box.lo(j) = std::max(lb(j), lo - 1e-9);
-              box.vertices.push_back(lp.x);
-            }
-          }
+    std::vector<RegionLp> lps(Threads(o), RegionLp(lb, ub));
+    internal::ParallelFor(Threads(o), static_cast<int>(regions.size()), [&](int r, int tid) {
+      RegionLp& lp = lps[tid];
+      Box& box = boxes[r];
+      box.lo = lb;
+      box.hi = ub;
+      box.interior = regions[r].interior.size() == p ? regions[r].interior : Eigen::VectorXd(0.5 * (lb + ub));
+      lp.Load(regions[r]);
+      for (int j = 0; j < p; ++j) {
+        if (!(ub(j) > lb(j))) continue;  // fixed component
+        const Eigen::VectorXd c = Eigen::VectorXd::Unit(p, j);
+        const double hi = lp.Max(c, box.interior, std::numeric_limits<double>::infinity());
+        if (std::isfinite(hi)) {
+          box.hi(j) = std::min(ub(j), hi + 1e-9);  // a hair wider: conservative
+          box.vertices.push_back(lp.x);
         }
-      });
-    for (auto& th : pool) th.join();
+        const double lo = -lp.Max(-c, box.interior, std::numeric_limits<double>::infinity());
+        if (std::isfinite(lo)) {
+          box.lo(j) = std::max(lb(j), lo - 1e-9);
+          box.vertices.push_back(lp.x);
+        }
+      }
+    });
   }
   s.box_seconds = since(t_box);
   s.lp_solves = 2L * p * static_cast<long>(regions.size());

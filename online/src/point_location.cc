@@ -240,6 +240,17 @@ void EvaluateLaw(const regions::Table& t, std::int32_t law, const double* theta,
 }
 
 
+// Lane `lane` of the block at blk := the signed halfspace s as the row
+// (s a_h, s b_h) (a sign flip is exact: the row rejects exactly where
+// SignedViolation does).
+void RegionLocator::PackRow(const regions::Table& t, std::int32_t s, double* blk, int lane) const {
+  const std::int32_t h = s >= 0 ? s : ~s;
+  const double sign = s >= 0 ? 1.0 : -1.0;
+  for (int i = 0; i < p_; ++i)
+    blk[kLanes * i + lane] = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
+  blk[kLanes * p_ + lane] = sign * t.halfspace_offset[h];
+}
+
 void RegionLocator::Setup(const regions::Table& t) {
   table_ = &t;
   p_ = t.parameter_dim;
@@ -258,14 +269,8 @@ void RegionLocator::Setup(const regions::Table& t) {
       const std::int32_t k = j - t.region_begin[r];
       const std::size_t b = static_cast<std::size_t>(block_begin_[r]) + k / kLanes;
       const int lane = k % kLanes;
-      const std::int32_t s = t.region_halfspace[j];
-      const std::int32_t h = s >= 0 ? s : ~s;
-      const double sign = s >= 0 ? 1.0 : -1.0;
-      double* blk = &blocks_[b * stride_];
-      for (int i = 0; i < p_; ++i)
-        blk[kLanes * i + lane] = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
-      blk[kLanes * p_ + lane] = sign * t.halfspace_offset[h];
-      row_index_[b * kLanes + lane] = s;
+      PackRow(t, t.region_halfspace[j], &blocks_[b * stride_], lane);
+      row_index_[b * kLanes + lane] = t.region_halfspace[j];
     }
     // Padding rows: 0' theta - inf = -inf (always hold, never the largest).
     for (std::int32_t k = t.region_begin[r + 1] - t.region_begin[r];
@@ -305,14 +310,9 @@ void RegionLocator::Setup(const regions::Table& t) {
   for (std::int32_t f = 0; f < F; ++f) {
     for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
       if (t.lead_begin[c + 1] == t.lead_begin[c]) continue;  // the region's first row stays
-      const std::int32_t s = t.lead_halfspace[t.lead_begin[c]];
-      const std::int32_t h = s >= 0 ? s : ~s;
-      const double sign = s >= 0 ? 1.0 : -1.0;
       const std::int32_t k = c - t.leaf_begin[f];
-      double* dst = &screens_[(static_cast<std::size_t>(screen_begin_[f]) + k / kLanes) * stride_];
-      for (int i = 0; i < p_; ++i)
-        dst[kLanes * i + k % kLanes] = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
-      dst[kLanes * p_ + k % kLanes] = sign * t.halfspace_offset[h];
+      PackRow(t, t.lead_halfspace[t.lead_begin[c]],
+              &screens_[(static_cast<std::size_t>(screen_begin_[f]) + k / kLanes) * stride_], k % kLanes);
     }
   }
 }

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #include "empc/regions/table.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace empc::regions {
@@ -81,13 +82,11 @@ std::string Table::Validate() const {
     if (!ValidCsr(lead_begin, leaf_region.size(), lead_halfspace.size())) return "lead offsets corrupt";
     for (std::size_t c = 0; c < leaf_region.size(); ++c) {
       if (lead_begin[c + 1] - lead_begin[c] > kMaxLeadRows) return "too many lead rows";
-      const std::int32_t r = leaf_region[c];
-      for (std::int32_t k = lead_begin[c]; k < lead_begin[c + 1]; ++k) {
-        bool own = false;  // a lead row must be one of the region's rows
-        for (std::int32_t j = region_begin[r]; j < region_begin[r + 1] && !own; ++j)
-          own = region_halfspace[j] == lead_halfspace[k];
-        if (!own) return "lead row not a row of its region";
-      }
+      const auto rows_begin = region_halfspace.begin() + region_begin[leaf_region[c]];
+      const auto rows_end = region_halfspace.begin() + region_begin[leaf_region[c] + 1];
+      for (std::int32_t k = lead_begin[c]; k < lead_begin[c + 1]; ++k)
+        if (std::find(rows_begin, rows_end, lead_halfspace[k]) == rows_end)
+          return "lead row not a row of its region";
     }
   }
   // Children point strictly forward (node i -> child > i), so the tree is

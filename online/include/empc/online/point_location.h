@@ -16,29 +16,31 @@
 ///   region r holds theta  <=>  every v <= membership_tolerance.
 ///
 /// Per leaf it also keeps a screen: the first row of every candidate, four
-/// candidates per block, contiguous: the candidate's first lead row when
-/// the table has lead rows (regions::Table::lead_halfspace: the rows that
-/// within this leaf's cell reject most), else its first stored row (the
-/// builder puts the row that rejects most often over the whole domain
-/// first). Past the leaf's first four candidates (where a hit usually is), a
-/// candidate that passes the screen has its other lead rows tested, from
-/// the table's halfspace matrix, before its region's rows. (A packed copy
-/// of the lead rows, a block per leaf entry, was as fast and tripled the
-/// locator's memory: the leaves hold up to 32 entries per region.) Locate streams through it and gives the
+/// candidates per block, contiguous. Locate streams through it and gives the
 /// full test only to the candidates whose first row holds, with their rows
 /// prefetched a few candidates ahead: a leaf of thousands of candidates
 /// costs one sequential pass plus the survivors, instead of thousands of
 /// scattered region visits (the reference rejects the screened-out
 /// candidates at that same row, so the answer does not change).
 ///
+/// A candidate's screen row is its first lead row when the table has lead
+/// rows (regions::Table::lead_halfspace: the rows that within this leaf's
+/// cell reject most), else its first stored row (the builder puts the row
+/// that rejects most often over the whole domain first). Past the leaf's
+/// first four candidates (where a hit usually is), a candidate that passes
+/// the screen has its other lead rows tested, from the table's halfspace
+/// matrix, before its region's rows. (A packed copy of the lead rows, a
+/// block per leaf entry, was as fast and tripled the locator's memory: the
+/// leaves hold up to 32 entries per region.)
+///
 /// Same answer as online::Locate, bit for bit: the same tree, the same leaf
-/// order, and the same arithmetic per row (a screen or lead row is a row of
-/// the region packed like the others, so it rejects exactly where the
-/// region's own copy of it would) (the sum over
-/// i in index order, products and sums rounded separately: the kernel is
-/// compiled with -ffp-contract=off). A region's row count is padded to a
-/// multiple of four with rows 0' theta <= inf that always hold. halfspace_tests
-/// counts rows of the blocks tested (padding included).
+/// order, and the same arithmetic per row: the sum over i in index order,
+/// products and sums rounded separately (the kernel is compiled with
+/// -ffp-contract=off); a screen or lead row is a row of the region packed
+/// like the others, so it rejects exactly where the region's own copy
+/// would. A region's row count is padded to a multiple of four with rows
+/// 0' theta <= inf that always hold. halfspace_tests counts rows of the
+/// blocks tested (padding included) and lead rows tested.
 ///
 /// Setup allocates; everything else is noexcept and allocation-free.
 
@@ -118,6 +120,8 @@ class RegionLocator {
     return blocks_.data() + static_cast<std::size_t>(block_begin_[r]) * stride_;
   }
   int RegionBlocks(std::int32_t r) const { return block_begin_[r + 1] - block_begin_[r]; }
+  // Writes the signed halfspace s of t into lane `lane` of the block at blk.
+  void PackRow(const regions::Table& t, std::int32_t s, double* blk, int lane) const;
   // Prefetches the first `blocks` blocks of region r (read by a test next).
   void PrefetchRegion(std::int32_t r, int blocks) const noexcept;
 
