@@ -49,6 +49,11 @@ bool ExplicitController::Setup(const regions::Table& t, const QpOptions& options
 
 std::int32_t ExplicitController::Walk(std::int32_t r, const double* theta, int* tests) const noexcept {
   const regions::Table& t = *table_;
+  // Still in r (the usual case from sample to sample): the locator's
+  // membership test (with its float filter) is cheaper than the largest
+  // violation, and it answers the same (every row holds, theta in the domain).
+  *tests += t.region_begin[r + 1] - t.region_begin[r];
+  if (locator_.Contains(r, theta)) return r;
   for (int step = 0; step <= kMaxWalkSteps; ++step) {
     // Most violated facet of r (none: theta is in r).
     std::int32_t worst_s = 0;

@@ -5,6 +5,7 @@
 #include "empc/online/point_location.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 
 namespace empc::online {
@@ -111,6 +112,121 @@ EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
       }
   }
   return best;
+}
+
+
+// --- Single-precision filter (see the header) -------------------------------
+// Eight rows per block, coefficient i of the eight side by side, then the
+// eight accept thresholds alpha and the eight reject thresholds rho:
+// d = sum_i A_b[:, i] theta~_i in float; a lane with d <= alpha holds for
+// sure, one with d > rho fails for sure, any other is re-tested in double.
+constexpr int kFLanes = 8;
+typedef float F8 __attribute__((vector_size(32), aligned(4)));
+#define EMPC_LD8(ptr) (*reinterpret_cast<const F8*>(ptr))
+
+// d for one float block, in two interleaved partial sums (the error bound
+// holds for any order of summation).
+#define EMPC_FBLOCK_DOT(blk, p, th, d)                                       \
+  do {                                                                       \
+    const float f0_ = (th)[0];                                               \
+    F8 e_ = EMPC_LD8(blk) * F8{f0_, f0_, f0_, f0_, f0_, f0_, f0_, f0_};      \
+    F8 o_ = F8{} ;                                                           \
+    int i_ = 1;                                                              \
+    for (; i_ + 1 < (p); i_ += 2) {                                          \
+      const float fa_ = (th)[i_], fb_ = (th)[i_ + 1];                        \
+      o_ += EMPC_LD8((blk) + kFLanes * i_) * F8{fa_, fa_, fa_, fa_, fa_, fa_, fa_, fa_};           \
+      e_ += EMPC_LD8((blk) + kFLanes * (i_ + 1)) * F8{fb_, fb_, fb_, fb_, fb_, fb_, fb_, fb_};     \
+    }                                                                        \
+    if (i_ < (p)) {                                                          \
+      const float fa_ = (th)[i_];                                            \
+      o_ += EMPC_LD8((blk) + kFLanes * i_) * F8{fa_, fa_, fa_, fa_, fa_, fa_, fa_, fa_};           \
+    }                                                                        \
+    (d) = e_ + o_;                                                           \
+  } while (0)
+
+typedef int I8 __attribute__((vector_size(32), aligned(4)));
+typedef long long L4 __attribute__((vector_size(32), aligned(4)));
+// Whether any / every lane of a comparison mask (lanes 0 or -1) is set: an
+// OR / AND over its four 64-bit quarters (a movemask where the target has
+// one, no per-lane branches).
+inline bool AnyLane(I8 m) noexcept {
+  const L4 q = reinterpret_cast<L4>(m);
+  return (q[0] | q[1] | q[2] | q[3]) != 0;
+}
+inline bool AllLanes(I8 m) noexcept {
+  const L4 q = reinterpret_cast<L4>(m);
+  return (q[0] & q[1] & q[2] & q[3]) == -1;
+}
+// The set lanes of a mask as bits (the rare paths).
+inline unsigned LaneBits(I8 m) noexcept {
+  unsigned bits = 0;
+  for (int l = 0; l < kFLanes; ++l) bits |= static_cast<unsigned>(m[l] != 0) << l;
+  return bits;
+}
+
+// Float test of blocks [from, count) of a region: 1 when every lane holds
+// for sure, 0 at the first block with a lane that fails for sure, 2 at the
+// first block with undecided lanes (none failing): *undecided = their bits.
+// *at = the block it stopped at (count when 1).
+EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, int stride,
+                                const float* th, int* at, unsigned* undecided) noexcept {
+  // The first block alone (a wrong candidate usually fails there), then
+  // groups of up to four with one test of the lanes not held for sure; a
+  // group with such a lane is gone through again block by block.
+  for (int b = from; b < count;) {
+    const int e = b == from ? b + 1 : std::min(count, b + 4);
+    const float* blk0 = blk + static_cast<std::size_t>(b) * stride;
+    I8 unsure = I8{};
+    for (const float* q = blk0; q < blk + static_cast<std::size_t>(e) * stride; q += stride) {
+      F8 d;
+      EMPC_FBLOCK_DOT(q, p, th, d);
+      unsure |= ~(d <= EMPC_LD8(q + kFLanes * p));
+    }
+    if (AnyLane(unsure)) {
+      for (int q = b; q < e; ++q, blk0 += stride) {
+        F8 d;
+        EMPC_FBLOCK_DOT(blk0, p, th, d);
+        const I8 held = d <= EMPC_LD8(blk0 + kFLanes * p);
+        if (AllLanes(held)) continue;
+        *at = q;
+        if (AnyLane(d > EMPC_LD8(blk0 + kFLanes * (p + 1)))) return 0;
+        *undecided = ~LaneBits(held) & 0xffu;
+        return 2;
+      }
+    }
+    b = e;
+  }
+  *at = count;
+  return 1;
+}
+
+// Candidates [from, to) (from a multiple of eight) that no screen row of
+// theirs fails for sure, in order, into out; returns how many. Each group of
+// eight candidates has `depth` screen blocks in a row (group stride:
+// depth blocks), the first `use` of which are read, the next only while a
+// lane still passes; *blocks counts the blocks read.
+EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p, int stride,
+                                   int depth, int use, const float* th, int* out,
+                                   int* blocks) noexcept {
+  int n = 0;
+  const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
+  for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
+    I8 m = ~I8{};
+    const float* blk = grp;
+    for (int q = 0; q < use; ++q, blk += stride) {
+      F8 d;
+      EMPC_FBLOCK_DOT(blk, p, th, d);
+      ++*blocks;
+      m &= d <= EMPC_LD8(blk + kFLanes * (p + 1));
+      if (!AnyLane(m)) break;
+    }
+    if (!AnyLane(m)) continue;
+    for (unsigned pass = LaneBits(m); pass; pass &= pass - 1) {
+      const int c = c0 + __builtin_ctz(pass);
+      if (c < to) out[n++] = c;
+    }
+  }
+  return n;
 }
 
 
@@ -251,7 +367,7 @@ void RegionLocator::PackRow(const regions::Table& t, std::int32_t s, double* blk
   blk[kLanes * p_ + lane] = sign * t.halfspace_offset[h];
 }
 
-void RegionLocator::Setup(const regions::Table& t) {
+void RegionLocator::Setup(const regions::Table& t, bool filter) {
   table_ = &t;
   p_ = t.parameter_dim;
   stride_ = kLanes * (p_ + 1);
@@ -306,14 +422,155 @@ void RegionLocator::Setup(const regions::Table& t) {
   // Tables with lead rows: an entry's first lead row replaces its region's
   // first row in the screen (its other lead rows are read from the table's
   // halfspace matrix: no copy).
-  if (t.lead_begin.empty()) return;
+  if (!t.lead_begin.empty()) {
+    for (std::int32_t f = 0; f < F; ++f) {
+      for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
+        if (t.lead_begin[c + 1] == t.lead_begin[c]) continue;  // the region's first row stays
+        const std::int32_t k = c - t.leaf_begin[f];
+        PackRow(t, t.lead_halfspace[t.lead_begin[c]],
+                &screens_[(static_cast<std::size_t>(screen_begin_[f]) + k / kLanes) * stride_], k % kLanes);
+      }
+    }
+  }
+  SetupFilter(t, filter);
+}
+
+// The filter's bound. theta passed InDomain, so |theta_i| <= M_i (the
+// larger magnitude of the two bounds InDomain compares with, as it computes
+// them). With u = 2^-24, a~ = fl(a), theta~ = fl(theta) and d~ the float
+// sum, |d~ - a'theta| <= E_f = 2 ((g_p (1 + u)^2 + 2u + u^2) S + 2^-149 (sum
+// |a_i| + sum M_i + 2p + 2)), S = sum |a_i| M_i, g_p = p u / (1 - p u) (the
+// dot-product bound, Higham, Accuracy and Stability of Numerical
+// Algorithms, 3.1; the 2^-149 terms cover gradual underflow of the inputs
+// and of each operation; the factor 2 covers the cross terms and the
+// rounding of the thresholds below). The double value the reference
+// compares, v, is within e_d = 2 (p + 1) 2^-53 (S + |b|) of a'theta - b. So
+//   d~ <= alpha = round_down(b + tol - e_d - E_f)  =>  v <= tol (holds),
+//   d~ >  rho   = round_up(b + tol + e_d + E_f)    =>  v >  tol (fails).
+// False when a magnitude is too large for floats (then no filter).
+bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane) const {
+  constexpr double u = 0x1p-24, tiny = 0x1p-149;
+  const std::int32_t h = s >= 0 ? s : ~s;
+  const double sign = s >= 0 ? 1.0 : -1.0;
+  const double b = sign * t.halfspace_offset[h];
+  double S = 0, sum_a = 0, sum_m = 0;
+  for (int i = 0; i < p_; ++i) {
+    const double a = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
+    if (!(std::abs(a) <= 1e30)) return false;
+    blk[kFLanes * i + lane] = static_cast<float>(a);
+    S += std::abs(a) * filter_bound_[i];
+    sum_a += std::abs(a);
+    sum_m += filter_bound_[i];
+  }
+  if (!(S + std::abs(b) <= 1e35)) return false;
+  const double gp = p_ * u / (1 - p_ * u);
+  const double Ef = 2 * ((gp * (1 + u) * (1 + u) + 2 * u + u * u) * S + tiny * (sum_a + sum_m + 2 * p_ + 2));
+  const double ed = 2 * (p_ + 1) * 0x1p-53 * (S + std::abs(b));
+  const double tol = t.membership_tolerance;
+  const double lo = b + tol - ed - Ef, hi = b + tol + ed + Ef;
+  float alpha = static_cast<float>(lo), rho = static_cast<float>(hi);
+  if (static_cast<double>(alpha) > lo) alpha = std::nextafter(alpha, -std::numeric_limits<float>::infinity());
+  if (static_cast<double>(rho) < hi) rho = std::nextafter(rho, std::numeric_limits<float>::infinity());
+  blk[kFLanes * p_ + lane] = alpha;
+  blk[kFLanes * (p_ + 1) + lane] = rho;
+  return true;
+}
+
+void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
+  filter_ = false;
+  fstride_ = kFLanes * (p_ + 2);
+  fblock_begin_.clear();
+  fblocks_.clear();
+  fscreen_begin_.clear();
+  fscreens_.clear();
+  filter_bound_.clear();
+  if (!wanted || p_ > kMaxFilterDim) return;
+  filter_bound_.assign(p_, 0.0);
+  const double tol = t.membership_tolerance;
+  for (int i = 0; i < p_; ++i) {
+    filter_bound_[i] = std::max(std::abs(t.domain_lb[i] - tol), std::abs(t.domain_ub[i] + tol));
+    if (!(filter_bound_[i] <= 1e30)) return;  // too large for floats: the double path only
+  }
+  const float inf = std::numeric_limits<float>::infinity();
+  const std::int32_t R = t.num_regions();
+  fblock_begin_.assign(static_cast<std::size_t>(R) + 1, 0);
+  for (std::int32_t r = 0; r < R; ++r) {
+    const std::int32_t rows = t.region_begin[r + 1] - t.region_begin[r];
+    fblock_begin_[r + 1] = fblock_begin_[r] + (rows + kFLanes - 1) / kFLanes;
+  }
+  // Padding lanes: 0' theta <= +inf, always hold.
+  auto pad = [&](float* blk, int lane) {
+    blk[kFLanes * p_ + lane] = inf;
+    blk[kFLanes * (p_ + 1) + lane] = inf;
+  };
+  fblocks_.assign(static_cast<std::size_t>(fblock_begin_[R]) * fstride_, 0.0f);
+  for (std::int32_t r = 0; r < R; ++r) {
+    const std::int32_t rows = t.region_begin[r + 1] - t.region_begin[r];
+    for (std::int32_t k = 0; k < (fblock_begin_[r + 1] - fblock_begin_[r]) * kFLanes; ++k) {
+      float* blk = &fblocks_[(static_cast<std::size_t>(fblock_begin_[r]) + k / kFLanes) * fstride_];
+      if (k >= rows) {
+        pad(blk, k % kFLanes);
+      } else if (!FilterRow(t, t.region_halfspace[t.region_begin[r] + k], blk, k % kFLanes)) {
+        fblocks_.clear();
+        fblock_begin_.clear();
+        return;
+      }
+    }
+  }
+  // Screens: per group of eight candidates, screen_depth_ blocks: block q
+  // holds each candidate's lead row q (a padding lane where it has fewer;
+  // without lead rows, one block of the regions' first rows).
+  const std::int32_t F = t.num_leaves();
+  screen_depth_ = 1;
+  if (!t.lead_begin.empty())
+    for (std::size_t c = 0; c + 1 < t.lead_begin.size(); ++c)
+      screen_depth_ = std::max(screen_depth_, static_cast<int>(t.lead_begin[c + 1] - t.lead_begin[c]));
+  fscreen_begin_.assign(static_cast<std::size_t>(F) + 1, 0);
+  for (std::int32_t f = 0; f < F; ++f) {
+    const std::int32_t count = t.leaf_begin[f + 1] - t.leaf_begin[f];
+    fscreen_begin_[f + 1] = fscreen_begin_[f] + (count + kFLanes - 1) / kFLanes;
+  }
+  fscreens_.assign(static_cast<std::size_t>(fscreen_begin_[F]) * screen_depth_ * fstride_, 0.0f);
   for (std::int32_t f = 0; f < F; ++f) {
     for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
-      if (t.lead_begin[c + 1] == t.lead_begin[c]) continue;  // the region's first row stays
-      const std::int32_t k = c - t.leaf_begin[f];
-      PackRow(t, t.lead_halfspace[t.lead_begin[c]],
-              &screens_[(static_cast<std::size_t>(screen_begin_[f]) + k / kLanes) * stride_], k % kLanes);
+      const std::int32_t k = c - t.leaf_begin[f], r = t.leaf_region[c];
+      float* grp = &fscreens_[(static_cast<std::size_t>(fscreen_begin_[f]) + k / kFLanes) * screen_depth_ * fstride_];
+      const int lane = k % kFLanes;
+      const std::int32_t leads = t.lead_begin.empty() ? 0 : t.lead_begin[c + 1] - t.lead_begin[c];
+      for (int q = 0; q < screen_depth_; ++q) {
+        float* blk = grp + static_cast<std::size_t>(q) * fstride_;
+        if (q < leads) {
+          FilterRow(t, t.lead_halfspace[t.lead_begin[c] + q], blk, lane);  // a row of r: magnitudes passed above
+        } else if (q == 0 && t.region_begin[r + 1] > t.region_begin[r]) {
+          FilterRow(t, t.region_halfspace[t.region_begin[r]], blk, lane);
+        } else {
+          pad(blk, lane);
+        }
+      }
     }
+  }
+  filter_ = true;
+}
+
+// Region r holds theta (as TestBlocks would say): the float test, its
+// undecided rows re-tested in double.
+bool RegionLocator::HoldsFiltered(std::int32_t r, const double* theta, const float* thf,
+                                  LocateResult* res) const noexcept {
+  const regions::Table& t = *table_;
+  const float* rows = &fblocks_[static_cast<std::size_t>(fblock_begin_[r]) * fstride_];
+  const int count = fblock_begin_[r + 1] - fblock_begin_[r];
+  for (int from = 0;;) {
+    int at = 0;
+    unsigned undecided = 0;
+    const int st = TestBlocksF(rows, from, count, p_, fstride_, thf, &at, &undecided);
+    res->halfspace_tests += kFLanes * (std::min(at + 1, count) - from);
+    if (st != 2) return st == 1;
+    for (; undecided; undecided &= undecided - 1) {
+      const std::int32_t j = t.region_begin[r] + kFLanes * at + __builtin_ctz(undecided);
+      ++res->exact_rechecks;
+      if (SignedViolation(t, t.region_halfspace[j], theta) > t.membership_tolerance) return false;
+    }
+    from = at + 1;
   }
 }
 
@@ -329,6 +586,7 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   const regions::Table& t = *table_;
   if (!InDomain(t, theta)) return res;
   res.leaf = DescendTree(t, theta, &res.nodes_visited);
+  if (filter_) return LocateFiltered(theta, res);
   const double tol = t.membership_tolerance;
   // The leaf's screen (the first row of every candidate, streamed) rejects
   // the candidates whose first row fails, as the reference does at that
@@ -375,6 +633,50 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   return res;
 }
 
+// Locate's candidate scan with the float filter: the same steps on the
+// float screen and blocks, eight per block, the first group being the
+// first eight candidates. A screen row that does not fail for sure passes;
+// the full test decides exactly (HoldsFiltered), so the first candidate
+// that holds is the reference's.
+LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res) const noexcept {
+  const regions::Table& t = *table_;
+  float thf[kMaxFilterDim];
+  for (int i = 0; i < p_; ++i) thf[i] = static_cast<float>(theta[i]);
+  const std::int32_t first = t.leaf_begin[res.leaf];
+  const int count = t.leaf_begin[res.leaf + 1] - first;
+  const float* screen =
+      &fscreens_[static_cast<std::size_t>(fscreen_begin_[res.leaf]) * screen_depth_ * fstride_];
+  int passed[kBatch];
+  for (int from = 0; from < count;) {
+    const int to = std::min(count, from == 0 ? kFLanes : from + kBatch);
+    // The first group by its first screen row only (a hit is usually
+    // there, and more rows would only add to its test), the others by all
+    // their lead rows.
+    int blocks = 0;
+    const int n = ScreenPassingF(screen, from, to, p_, fstride_, screen_depth_,
+                                 from == 0 ? 1 : screen_depth_, thf, passed, &blocks);
+    res.halfspace_tests += kFLanes * blocks;
+    for (int k = 0; k < n; ++k) {
+      const std::int32_t c = first + passed[k];
+      if (k + kPrefetchAhead < n) PrefetchFiltered(t.leaf_region[first + passed[k + kPrefetchAhead]]);
+      const std::int32_t r = t.leaf_region[c];
+      if (HoldsFiltered(r, theta, thf, &res)) {
+        res.region = r;
+        res.law = t.region_law[r];
+        return res;
+      }
+    }
+    from = to;
+  }
+  return res;
+}
+
+void RegionLocator::PrefetchFiltered(std::int32_t r) const noexcept {
+  const char* rows = reinterpret_cast<const char*>(&fblocks_[static_cast<std::size_t>(fblock_begin_[r]) * fstride_]);
+  const int bytes = std::min(1, fblock_begin_[r + 1] - fblock_begin_[r]) * fstride_ * static_cast<int>(sizeof(float));
+  for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
+}
+
 std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
                                     int* tests) const noexcept {
   if (!table_ || leaf < 0 || leaf >= table_->num_leaves()) return -1;
@@ -416,6 +718,13 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
 
 bool RegionLocator::Contains(std::int32_t r, const double* theta) const noexcept {
   if (!table_ || r < 0 || r >= table_->num_regions()) return false;
+  if (filter_) {
+    if (!InDomain(*table_, theta)) return false;  // (and the float bound needs it)
+    float thf[kMaxFilterDim];
+    for (int i = 0; i < p_; ++i) thf[i] = static_cast<float>(theta[i]);
+    LocateResult scratch;
+    return HoldsFiltered(r, theta, thf, &scratch);
+  }
   return TestBlocks(RegionRows(r), RegionBlocks(r), p_, stride_, theta,
                     table_->membership_tolerance) >= 0 &&
          InDomain(*table_, theta);
@@ -432,8 +741,10 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
 }
 
 std::size_t RegionLocator::bytes() const {
-  return (blocks_.size() + screens_.size()) * sizeof(double) +
-         (block_begin_.size() + row_index_.size() + screen_begin_.size()) * sizeof(std::int32_t);
+  return (blocks_.size() + screens_.size() + filter_bound_.size()) * sizeof(double) +
+         (fblocks_.size() + fscreens_.size()) * sizeof(float) +
+         (block_begin_.size() + row_index_.size() + screen_begin_.size() + fblock_begin_.size() +
+          fscreen_begin_.size()) * sizeof(std::int32_t);
 }
 
 }  // namespace empc::online

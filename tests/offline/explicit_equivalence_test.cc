@@ -69,15 +69,18 @@ double ReferenceMaxViolation(const regions::Table& t, int r, const Eigen::Vector
 // without them finds the same region and leaf (tests counted for both).
 void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned seed) {
   ASSERT_FALSE(t.lead_begin.empty()) << "the builder stores lead rows";
-  online::RegionLocator loc, plain;
+  online::RegionLocator loc, plain, exact;
   loc.Setup(t);
+  ASSERT_TRUE(loc.filtered()) << "the default tables' magnitudes suit the float filter";
+  exact.Setup(t, false);  // double blocks only
+  ASSERT_FALSE(exact.filtered());
   regions::Table no_leads = t;
   no_leads.lead_begin.clear();
   no_leads.lead_halfspace.clear();
   plain.Setup(no_leads);
   std::mt19937_64 rng(seed);
   Eigen::VectorXd th(t.parameter_dim);
-  long boundary = 0, boundary_inside = 0, misses = 0, tests = 0, plain_tests = 0;
+  long boundary = 0, boundary_inside = 0, misses = 0, tests = 0, plain_tests = 0, rechecks = 0;
   for (int k = 0; k < points; ++k) {
     for (int i = 0; i < t.parameter_dim; ++i)
       th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
@@ -88,6 +91,7 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(a.leaf, b.leaf);
     ASSERT_EQ(a.region, c.region);
     ASSERT_EQ(a.leaf, c.leaf);
+    ASSERT_EQ(a.region, exact.Locate(th.data()).region);
     tests += b.halfspace_tests;
     plain_tests += c.halfspace_tests;
     if (a.region < 0) {
@@ -115,6 +119,10 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(a.region, b.region) << "facet point " << k;
     ASSERT_EQ(a.leaf, b.leaf);
     ASSERT_EQ(a.region, plain.Locate(th.data()).region) << "facet point " << k;
+    ASSERT_EQ(a.region, exact.Locate(th.data()).region) << "facet point " << k;
+    // The facet point is far within the float filter's error bound of the
+    // row: the filter must have left it to the double test.
+    rechecks += b.exact_rechecks;
     ++boundary;
     boundary_inside += a.region == r;
     std::int32_t ra = 0, rb = 0;
@@ -122,12 +130,17 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(va, vb);
     ASSERT_EQ(ra, rb);
     ASSERT_EQ(online::InRegion(t, r, th.data()), loc.Contains(r, th.data()));
+    ASSERT_EQ(online::InRegion(t, r, th.data()), exact.Contains(r, th.data()));
+  }
+  if (boundary > 0) {
+    EXPECT_GT(rechecks, 0) << "facet points never reached the double re-test";
   }
   std::printf("packed locator: %d random points (%ld misses, nearest region compared), %ld facet "
               "points (%ld still inside their region): identical to the reference, with and "
-              "without lead rows (%.1f vs %.1f rows tested per random point)\n",
+              "without lead rows (%.1f vs %.1f rows tested per random point) and without the "
+              "float filter (%ld rows left to its double re-test)\n",
               points, misses, boundary, boundary_inside, static_cast<double>(tests) / points,
-              static_cast<double>(plain_tests) / points);
+              static_cast<double>(plain_tests) / points, rechecks);
   EXPECT_GT(boundary, points / 10);
   // Both sides of the tolerance were exercised.
   EXPECT_GT(boundary_inside, 0);

@@ -61,6 +61,34 @@ void ExpectLocatorMatchesReference(const Table& t, unsigned seed) {
   EXPECT_GT(hits, 0);
 }
 
+// A domain too large for floats turns the locator's float filter off; the
+// double path still finds what the reference finds (points drawn from the
+// original box, where the regions are).
+TEST(TableIo, LocatorWithoutFilterOnHugeDomainMatchesReference) {
+  Table t = SmallTable();
+  const std::vector<double> lb = t.domain_lb, ub = t.domain_ub;
+  t.domain_ub[0] = 1e31;
+  online::RegionLocator loc;
+  loc.Setup(t);
+  EXPECT_FALSE(loc.filtered());
+  online::RegionLocator small;
+  const Table plain = SmallTable();
+  small.Setup(plain);
+  EXPECT_TRUE(small.filtered());
+  std::mt19937_64 rng(3);
+  std::vector<double> th(t.parameter_dim);
+  int hits = 0;
+  for (int k = 0; k < 2000; ++k) {
+    for (int i = 0; i < t.parameter_dim; ++i) th[i] = std::uniform_real_distribution<double>(lb[i], ub[i])(rng);
+    const online::LocateResult a = online::Locate(t, th.data()), b = loc.Locate(th.data());
+    ASSERT_EQ(a.region, b.region);
+    ASSERT_EQ(a.leaf, b.leaf);
+    ASSERT_EQ(b.exact_rechecks, 0);
+    hits += a.region >= 0;
+  }
+  EXPECT_GT(hits, 0);
+}
+
 TEST(TableIo, RoundTripsInEveryArchiveKind) {
   const Table t = SmallTable();
   for (ArchiveKind k : {ArchiveKind::kBinary, ArchiveKind::kXml, ArchiveKind::kText}) {

@@ -42,6 +42,21 @@
 /// 0' theta <= inf that always hold. halfspace_tests counts rows of the
 /// blocks tested (padding included) and lead rows tested.
 ///
+/// Single-precision filter (on unless the table's magnitudes are too large
+/// for floats). Locate and Contains run on a float copy of the rows, eight
+/// rows per 256-bit block (twice the rows per instruction), with two
+/// thresholds per row from a rigorous bound E on the float sum's error
+/// (point_location.cc, FilterRow): a row whose float value is below b + tol
+/// - E holds for the double test too, one above b + tol + E fails for it
+/// too, and a row in between (theta within E, ~1e-6 relative, of the row's
+/// boundary) is re-tested in double exactly as above (exact_rechecks
+/// counts them). So the filter changes the work, never the answer. The
+/// screens hold every lead row of a candidate, a block per lead row and
+/// group of eight candidates, read while a lane still passes; the first
+/// group is screened by its first row only. Nearest and MaxViolation (the
+/// fallback's warm start and the controller's walk) stay on the double
+/// blocks.
+///
 /// Setup allocates; everything else is noexcept and allocation-free.
 
 #include <cstddef>
@@ -60,6 +75,9 @@ struct LocateResult {
   std::int32_t nearest = -1;  ///< on a miss: NearestCandidate (set by ExplicitController)
   int nodes_visited = 0;
   int halfspace_tests = 0;
+  /// Rows the single-precision filter could not decide, re-tested in double
+  /// (RegionLocator only).
+  int exact_rechecks = 0;
 };
 
 /// Descends the tree and checks the leaf's candidates exactly, in leaf order:
@@ -93,8 +111,10 @@ void EvaluateLaw(const regions::Table& table, std::int32_t law, const double* th
 class RegionLocator {
  public:
   /// Packs the regions of t, which must be valid (Table::Validate() == "")
-  /// and outlive the locator.
-  void Setup(const regions::Table& t);
+  /// and outlive the locator. `filter` false: no single-precision filter
+  /// (the double blocks only: less memory, slower lookups; the answers are
+  /// the same either way).
+  void Setup(const regions::Table& t, bool filter = true);
   bool ready() const { return table_ != nullptr; }
 
   /// As online::Locate(table, theta) (nearest is not filled).
@@ -114,6 +134,11 @@ class RegionLocator {
   /// Bytes of the packed copy.
   std::size_t bytes() const;
 
+  /// Whether Locate and Contains use the single-precision filter (off when
+  /// the table's magnitudes are too large for floats, or p > kMaxFilterDim).
+  bool filtered() const { return filter_; }
+  static constexpr int kMaxFilterDim = 64;
+
  private:
   // Region r's packed blocks and their count.
   const double* RegionRows(std::int32_t r) const {
@@ -124,6 +149,13 @@ class RegionLocator {
   void PackRow(const regions::Table& t, std::int32_t s, double* blk, int lane) const;
   // Prefetches the first `blocks` blocks of region r (read by a test next).
   void PrefetchRegion(std::int32_t r, int blocks) const noexcept;
+  // The single-precision filter: its blocks, one row's lane, the lookup.
+  void SetupFilter(const regions::Table& t, bool wanted);
+  bool FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane) const;
+  bool HoldsFiltered(std::int32_t r, const double* theta, const float* thf,
+                     LocateResult* res) const noexcept;
+  LocateResult LocateFiltered(const double* theta, LocateResult res) const noexcept;
+  void PrefetchFiltered(std::int32_t r) const noexcept;
 
   const regions::Table* table_ = nullptr;
   int p_ = 0;
@@ -133,6 +165,15 @@ class RegionLocator {
   std::vector<std::int32_t> row_index_;    // blocks x 4 signed indices (padding: kPadRow)
   std::vector<std::int32_t> screen_begin_;  // leaves + 1, in blocks
   std::vector<double> screens_;             // per leaf: its candidates' first rows, 4 per block
+  // The filter: 8 rows per block (p coefficients, alpha, rho), see the .cc.
+  bool filter_ = false;
+  int fstride_ = 0;                          // floats per block: 8 (p + 2)
+  std::vector<double> filter_bound_;         // M_i, the largest |theta_i| InDomain lets through
+  std::vector<std::int32_t> fblock_begin_;   // R + 1, in 8-row blocks
+  std::vector<float> fblocks_;
+  std::vector<std::int32_t> fscreen_begin_;  // leaves + 1
+  int screen_depth_ = 1;                     // screen blocks per group of 8 (lead rows per entry)
+  std::vector<float> fscreens_;              // per leaf and group of 8 candidates: screen_depth_ blocks
 };
 
 }  // namespace empc::online
