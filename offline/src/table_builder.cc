@@ -47,13 +47,22 @@ struct Cut {
   double b = 0;
 };
 
-// Region r ∩ domain box ∩ cell as {theta : G theta_f <= h} over the free
-// components theta_f (lb < ub; a fixed component, lb = ub, is substituted,
-// as the mp-QP does with Scaled::free_idx: its box rows and the region's
-// rows on it alone would pin the LP between two opposite rows, a
-// degenerate vertex our LP cannot leave), and LPs over it started from a
-// feasible point (our dense active-set LP, the one the mp-QP solver uses;
-// thread-safe per object). Points in and out are full (all p components).
+// Region r ∩ domain box ∩ cell as {z : G z <= h} over the free components
+// theta_f (lb < ub; a fixed component, lb = ub, is substituted, as the
+// mp-QP does with Scaled::free_idx: its box rows and the region's rows on it
+// alone would pin the LP between two opposite rows, a degenerate vertex our
+// LP cannot leave), scaled to the box, theta_f = S z with S = diag((ub -
+// lb) / 2), every row normalised; and LPs over it started from a feasible
+// point (our dense active-set LP, the one the mp-QP solver uses;
+// thread-safe per object). Points in and out are full (all p components,
+// unscaled); an LP's value c'theta = (S c)'z is the same in both.
+// The scaling matters: the paper's parameters span 0.5 (angles) to 640
+// (rotor speeds). Building the default paper-case3 table unscaled, 3 448 of
+// the first 500 000 side LPs did not finish (at the iteration limit,
+// stepping back and forth between two nearly dependent rows of a sliver
+// region, or on a numerically dependent row), and 1 210 of the first 2 000
+// Chebyshev LPs; scaled, 37 of 600 000 side LPs, and fewer than 2 000
+// Chebyshev LPs were needed at all (docs/explicit.md).
 struct RegionLp {
   internal::ActiveSetLp lp;
   Eigen::MatrixXd G;
@@ -66,6 +75,7 @@ struct RegionLp {
     for (Eigen::Index j = 0; j < lb.size(); ++j)
       if (ub(j) > lb(j)) {
         free_.push_back(static_cast<int>(j));
+        scale_.push_back((ub(j) - lb(j)) / 2);
       } else {
         fixed_(j) = lb(j);
       }
@@ -79,14 +89,17 @@ struct RegionLp {
     h.resize(m + 2 * f + c);
     Eigen::Index k = 0;
     auto add = [&](const double* a, double b) {  // a'theta <= b over all p
-      double norm2 = 0;
+      double norm2 = 0, scaled2 = 0;
       for (Eigen::Index j = 0; j < f; ++j) {
-        G(k, j) = a[free_[j]];
-        norm2 += G(k, j) * G(k, j);
+        norm2 += a[free_[j]] * a[free_[j]];
+        G(k, j) = a[free_[j]] * scale_[j];
+        scaled2 += G(k, j) * G(k, j);
       }
       for (Eigen::Index j = 0; j < p; ++j) b -= a[j] * fixed_(j);
       if (!(norm2 > 1e-28)) return;  // a row on fixed components only
-      h(k++) = b;
+      const double n = std::sqrt(scaled2);
+      G.row(k) /= n;
+      h(k++) = b / n;
     };
     std::vector<double> row(p);
     for (Eigen::Index i = 0; i < m; ++i) {
@@ -97,9 +110,9 @@ struct RegionLp {
       G.row(k).setZero();
       G.row(k + 1).setZero();
       G(k, j) = 1.0;
-      h(k) = ub_(free_[j]);
+      h(k) = ub_(free_[j]) / scale_[j];
       G(k + 1, j) = -1.0;
-      h(k + 1) = -lb_(free_[j]);
+      h(k + 1) = -lb_(free_[j]) / scale_[j];
     }
     for (Eigen::Index i = 0; i < c; ++i) add(cell[i].a.data(), cell[i].b);
     G.conservativeResize(k, f);
@@ -110,7 +123,8 @@ struct RegionLp {
   /// exceeds `stop` (returns +inf then). NaN on failure.
   double Max(const Eigen::VectorXd& c, const Eigen::VectorXd& start, double stop) {
     Reduce(start, &xr_);
-    Reduce(c, &cr_);
+    cr_.resize(static_cast<Eigen::Index>(free_.size()));
+    for (std::size_t j = 0; j < free_.size(); ++j) cr_(static_cast<Eigen::Index>(j)) = c(free_[j]) * scale_[j];  // S c
     const double offset = c.dot(fixed_);
     const auto st = lp.Maximize(G, h, enabled, cr_, xr_, stop - offset);
     Expand(xr_, &x);
@@ -133,16 +147,18 @@ struct RegionLp {
   }
 
  private:
+  // A point theta -> z = S^-1 theta_f, and back.
   void Reduce(const Eigen::VectorXd& full, Eigen::VectorXd* out) const {
     out->resize(static_cast<Eigen::Index>(free_.size()));
-    for (std::size_t j = 0; j < free_.size(); ++j) (*out)(static_cast<Eigen::Index>(j)) = full(free_[j]);
+    for (std::size_t j = 0; j < free_.size(); ++j) (*out)(static_cast<Eigen::Index>(j)) = full(free_[j]) / scale_[j];
   }
   void Expand(const Eigen::VectorXd& reduced, Eigen::VectorXd* out) const {
     *out = fixed_;
-    for (std::size_t j = 0; j < free_.size(); ++j) (*out)(free_[j]) = reduced(static_cast<Eigen::Index>(j));
+    for (std::size_t j = 0; j < free_.size(); ++j) (*out)(free_[j]) = reduced(static_cast<Eigen::Index>(j)) * scale_[j];
   }
   Eigen::VectorXd lb_, ub_;
   std::vector<int> free_;  // components with lb < ub
+  std::vector<double> scale_;  // their (ub - lb) / 2
   Eigen::VectorXd fixed_;  // the fixed components' values (0 at free ones)
   Eigen::VectorXd xr_, cr_, w_, hext_;
   Eigen::MatrixXd Gext_;
