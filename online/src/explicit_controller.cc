@@ -30,51 +30,10 @@ bool ExplicitController::Setup(const regions::Table& t, const QpOptions& options
   law_out_ = Eigen::VectorXd::Zero(t.law_dim);
   ws_rows_.assign(t.controller.qp.num_constraints, 0);
   ws_sides_.assign(t.controller.qp.num_constraints, 0);
-  // Facet -> regions map for the directed walk.
-  const std::size_t slots = 2 * static_cast<std::size_t>(t.num_halfspaces());
-  users_begin_.assign(slots + 1, 0);
-  auto slot = [](std::int32_t s) { return s >= 0 ? 2 * static_cast<std::size_t>(s) : 2 * static_cast<std::size_t>(~s) + 1; };
-  for (std::int32_t s : t.region_halfspace) ++users_begin_[slot(s) + 1];
-  for (std::size_t i = 0; i < slots; ++i) users_begin_[i + 1] += users_begin_[i];
-  users_.assign(t.region_halfspace.size(), 0);
-  std::vector<std::int32_t> fill(users_begin_.begin(), users_begin_.end() - 1);
-  for (std::int32_t r = 0; r < t.num_regions(); ++r)
-    for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j)
-      users_[fill[slot(t.region_halfspace[j])]++] = r;
   locator_.Setup(t);
   table_ = &t;
   Reset(Eigen::Map<const Eigen::Vector2d>(d.sigma0.data()));
   return true;
-}
-
-std::int32_t ExplicitController::Walk(std::int32_t r, const double* theta, int* tests) const noexcept {
-  const regions::Table& t = *table_;
-  // Still in r (the usual case from sample to sample): the locator's
-  // membership test (with its float filter) is cheaper than the largest
-  // violation, and it answers the same (every row holds, theta in the domain).
-  *tests += t.region_begin[r + 1] - t.region_begin[r];
-  if (locator_.Contains(r, theta)) return r;
-  for (int step = 0; step <= kMaxWalkSteps; ++step) {
-    // Most violated facet of r (none: theta is in r).
-    std::int32_t worst_s = 0;
-    const double worst = locator_.MaxViolation(r, theta, &worst_s);
-    *tests += t.region_begin[r + 1] - t.region_begin[r];
-    // Every row of r holds; the domain box bounds every region.
-    if (!(worst > t.membership_tolerance)) return InDomain(t, theta) ? r : -1;
-    if (step == kMaxWalkSteps) break;
-    // Neighbours across that facet use the opposite sign of the same plane.
-    const std::int32_t opposite = ~worst_s;
-    const std::size_t slot = opposite >= 0 ? 2 * static_cast<std::size_t>(opposite)
-                                           : 2 * static_cast<std::size_t>(~opposite) + 1;
-    const std::int32_t b = users_begin_[slot], e = users_begin_[slot + 1];
-    if (b == e) return -1;  // domain boundary or an unexplored neighbour
-    for (std::int32_t k = b; k < e; ++k) {
-      if (locator_.Contains(users_[k], theta)) return users_[k];
-      *tests += t.region_begin[users_[k] + 1] - t.region_begin[users_[k]];
-    }
-    r = users_[b];
-  }
-  return -1;
 }
 
 void ExplicitController::Reset(const Eigen::Vector2d& sigma) noexcept {
@@ -93,17 +52,18 @@ ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorX
   theta_.head(6) = x - x_e_;
   theta_.segment(6, 2) = sigma;
   theta_.tail(2) = r - y_e_;
-  // Closed loop: consecutive samples usually stay in the same region or
-  // cross into a neighbour, so a directed walk from the previous region
-  // across violated facets comes first, then the tree.
-  std::int32_t found = -1;
-  int tests = 0;
-  if (last_.region >= 0) found = Walk(last_.region, theta_.data(), &tests);
-  if (found >= 0) {
+  // Closed loop: consecutive samples usually stay in the same region, so
+  // the previous sample's region is tested first (the locator's membership
+  // test), then the tree. (A directed walk from it across its most
+  // violated facets, used before, was slower than the tree on the paper's
+  // default tables: closed-loop p99 1.2-2.0 vs 0.6-1.4 us, max 2.1-4.4 vs
+  // 0.9-2.7 us, `empc bench` controller_sequential_us.)
+  const std::int32_t previous = last_.region;
+  if (previous >= 0 && locator_.Contains(previous, theta_.data())) {
     last_ = LocateResult{};
-    last_.region = found;
-    last_.law = table_->region_law[found];
-    last_.halfspace_tests = tests;
+    last_.region = previous;
+    last_.law = table_->region_law[previous];
+    last_.halfspace_tests = table_->region_begin[previous + 1] - table_->region_begin[previous];
   } else {
     last_ = locator_.Locate(theta_.data());
     // A miss goes to the QP: warm-start it from the nearest leaf candidate.

@@ -402,6 +402,11 @@ const char* kBenchHelp =
     "Every miss is checked against a scan of all stored regions: a point more\n"
     "than 1e-7 inside a region the tree's leaf did not list fails the bench\n"
     "too (points within 1e-7 of a region's boundary are counted apart).\n"
+    "On the trajectory it also times the controller as it runs every sample\n"
+    "(ExplicitController::Evaluate in closed-loop order: the previous\n"
+    "sample's region first, the tree only if theta left it, and the law), the\n"
+    "fastest of R passes per sample; its input must equal the tree lookup's\n"
+    "law within 1e-9 V (exit 1 otherwise).\n"
     "  --plot FILE   histogram and CDF of both times per point (gnuplot; .png or .svg)\n";
 
 }  // namespace
@@ -433,6 +438,7 @@ int RunBench(const Argv& argv) {
   const int repeat = static_cast<int>(a.Integer("repeat", 5, 1, 1000));
   std::vector<Eigen::VectorXd> pts;
   long trajectory_points = 0;
+  std::vector<offline::SimSample> trajectory;  // (x, sigma, r) of the trajectory points
   if (a.Has("points")) {
     pts = ReadPoints(a.String("points"), t.parameter_dim);
   } else {
@@ -444,6 +450,7 @@ int RunBench(const Argv& argv) {
       const offline::SimResult r = offline::SimulateOnline(s);
       for (const auto& smp : r.samples) pts.push_back(mpc.Parameter(smp.x, smp.sigma, smp.r));
       trajectory_points = static_cast<long>(pts.size());
+      trajectory = r.samples;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "warning: no trajectory for scenario '%s' (%s); random points only\n",
                    t.scenario.c_str(), e.what());
@@ -559,6 +566,37 @@ int RunBench(const Argv& argv) {
       }
     }
   }
+  // The controller's own lookup along the closed loop, sample after sample
+  // (ExplicitController::Evaluate: theta, the previous sample's region
+  // first, the tree only when theta left it, and the law): what runs every Ts on the controller PC. Each pass
+  // replays the trajectory from a fresh controller, so every sample starts
+  // from the same state in every pass, and the fastest pass per sample is
+  // kept. Its input must equal the tree lookup's law (1e-9 V).
+  std::vector<double> tc;
+  long sequential_hits = 0;
+  double sequential_diff = 0;
+  if (!trajectory.empty()) {
+    online::ExplicitController ctrl;
+    std::string err;
+    if (!ctrl.Setup(t, {}, &err)) throw std::runtime_error("bench: controller setup: " + err);
+    tc.assign(trajectory.size(), 1e300);
+    for (int r = 0; r < repeat; ++r) {
+      ctrl.Reset(trajectory.front().sigma);
+      for (std::size_t k = 0; k < trajectory.size(); ++k) {
+        const offline::SimSample& smp = trajectory[k];
+        const auto a0 = Clock::now();
+        const online::ControlOutput out = ctrl.Evaluate(smp.x, smp.sigma, smp.r);
+        const auto a1 = Clock::now();
+        tc[k] = std::min(tc[k], Us(a0, a1));
+        if (r > 0) continue;
+        if (out.status != online::ControlStatus::kRegion) continue;
+        ++sequential_hits;
+        online::EvaluateLaw(t, t.region_law[out.region], pts[k].data(), law.data());
+        for (int i = 0; i < 2; ++i)
+          sequential_diff = std::max(sequential_diff, std::abs(out.u(i) - t.controller.u_e[i] - law(i)));
+      }
+    }
+  }
   const auto se = offline::ComputeStats(te), sq = offline::ComputeStats(tq),
              sr = offline::ComputeStats(tr);
   // Hits and misses apart: a miss is the lookup proving that no stored
@@ -578,6 +616,9 @@ int RunBench(const Argv& argv) {
             {"online_us", {{"median", sq.median}, {"p99", sq.p99}, {"max", sq.max}}},
             {"reference_locate_us", {{"median", sr.median}, {"p99", sr.p99}, {"max", sr.max}}},
             {"explicit_hits_us", stats_json(te_hit)},
+            {"controller_sequential_us", stats_json(tc)},
+            {"controller_sequential_hits", sequential_hits},
+            {"controller_sequential_max_du0_difference", sequential_diff},
             {"explicit_misses_us", stats_json(te_miss)},
             {"nearest_us", stats_json(tn)},
             {"reference_nearest_us", stats_json(tnr)},
@@ -624,6 +665,13 @@ int RunBench(const Argv& argv) {
                   "max %.3f us (as stored: %.3f / %.3f us)\n",
                   a.median, a.max, b.median, b.max);
     }
+    if (!tc.empty()) {
+      const auto c = offline::ComputeStats(tc);
+      std::printf("  controller along the closed loop (%zu samples in turn: previous region "
+                  "first, tree if needed, law): median %.3f us, p99 %.3f us, max %.3f us; %ld hits, "
+                  "input vs the tree lookup's law: max diff %.2e V\n",
+                  tc.size(), c.median, c.p99, c.max, sequential_hits, sequential_diff);
+    }
     std::printf("  online QP: median %.3f us, p99 %.3f us, max %.3f us (iterations median %.0f, max %.0f)\n",
                 sq.median, sq.p99, sq.max, si.median, si.max);
     std::printf("  speed-up: %.1fx median, %.1fx worst; explicit vs QP on hits: max |du0 diff| %.2e\n",
@@ -638,7 +686,7 @@ int RunBench(const Argv& argv) {
                 t.num_regions(), t.PayloadBytes(), load_us, locator.bytes(), pack_us);
     std::printf("  every time above includes two clock reads: %.3f us\n", timer_us);
   }
-  return disagreements == 0 && tree_misses_inside == 0 ? 0 : 1;
+  return disagreements == 0 && tree_misses_inside == 0 && sequential_diff <= 1e-9 ? 0 : 1;
 }
 
 }  // namespace empc::cli

@@ -66,12 +66,6 @@ class ExplicitController {
   RegionLocator locator_;  // packed copy of the regions (the hot path)
   std::vector<int> ws_rows_;
   std::vector<signed char> ws_sides_;
-  // Regions using each signed halfspace (CSR over 2 H slots: 2h for "+h",
-  // 2h+1 for "~h"): the neighbours across a facet, for the directed walk.
-  std::vector<std::int32_t> users_begin_, users_;
-  static constexpr int kMaxWalkSteps = 8;
-  /// Directed walk from region `start` across violated facets; -1 if not found.
-  std::int32_t Walk(std::int32_t start, const double* theta, int* tests) const noexcept;
   long hits_ = 0, steps_ = 0;
 };
 

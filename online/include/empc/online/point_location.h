@@ -54,7 +54,7 @@
 /// screens hold every lead row of a candidate, a block per lead row and
 /// group of eight candidates, read while a lane still passes; the first
 /// group is screened by its first row only. Nearest and MaxViolation (the
-/// fallback's warm start and the controller's walk) stay on the double
+/// fallback's warm start, and MaxViolation for diagnostics) stay on the double
 /// blocks.
 ///
 /// Setup allocates; everything else is noexcept and allocation-free.
