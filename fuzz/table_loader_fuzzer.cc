@@ -2,7 +2,9 @@
 // libFuzzer target for the table loader (issue 5): corrupted, truncated,
 // wrong-version or foreign bytes must give a regions::TableFileError, never
 // a crash, a sanitizer report or another exception; a table that loads must
-// be safe to evaluate (point location, law evaluation, controller set-up).
+// be safe to evaluate (point location, law evaluation, controller set-up),
+// and the packed lookup (float filter on and off) must agree with the
+// reference on it.
 //
 // Each input is fed
 //   1. whole to DeserializeTable (header, version, checksum, payload), and
@@ -40,6 +42,11 @@ constexpr char kMagic[8] = {'E', 'M', 'P', 'C', 'T', 'B', 'L', '\0'};
 void Exercise(const regions::Table& t) {
   const std::size_t p = static_cast<std::size_t>(t.parameter_dim);
   std::vector<double> theta(p), law(static_cast<std::size_t>(t.law_dim));
+  // The packed locator (with its float filter where the magnitudes allow
+  // it, and without) must find what the reference finds.
+  online::RegionLocator packed, exact;
+  packed.Setup(t);
+  exact.Setup(t, false);
   // Centre, both corners, just outside the box, and a few points mixing the
   // bounds per coordinate (deterministic).
   for (int k = 0; k < 8; ++k) {
@@ -58,6 +65,11 @@ void Exercise(const regions::Table& t) {
     if (loc.region >= t.num_regions() || loc.law >= t.num_laws() || loc.leaf >= t.num_leaves())
       std::abort();
     if (loc.law >= 0) online::EvaluateLaw(t, loc.law, theta.data(), law.data());
+    const online::LocateResult a = packed.Locate(theta.data()), b = exact.Locate(theta.data());
+    if (a.region != loc.region || a.leaf != loc.leaf || b.region != loc.region || b.leaf != loc.leaf) {
+      std::fprintf(stderr, "table_loader_fuzzer: packed lookup disagrees with the reference\n");
+      std::abort();
+    }
   }
   online::ExplicitController controller;
   std::string why;

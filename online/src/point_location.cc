@@ -557,7 +557,7 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
 bool RegionLocator::HoldsFiltered(std::int32_t r, const double* theta, const float* thf,
                                   LocateResult* res) const noexcept {
   const regions::Table& t = *table_;
-  const float* rows = &fblocks_[static_cast<std::size_t>(fblock_begin_[r]) * fstride_];
+  const float* rows = fblocks_.data() + static_cast<std::size_t>(fblock_begin_[r]) * fstride_;
   const int count = fblock_begin_[r + 1] - fblock_begin_[r];
   for (int from = 0;;) {
     int at = 0;
@@ -597,7 +597,7 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   // copy, so the tests would otherwise wait on memory one by one).
   const std::int32_t first = t.leaf_begin[res.leaf];
   const int count = t.leaf_begin[res.leaf + 1] - first;
-  const double* screen = &screens_[static_cast<std::size_t>(screen_begin_[res.leaf]) * stride_];
+  const double* screen = screens_.data() + static_cast<std::size_t>(screen_begin_[res.leaf]) * stride_;
   int passed[kBatch];
   for (int from = 0; from < count;) {
     const int to = std::min(count, from == 0 ? kLanes : from + kBatch);
@@ -645,7 +645,7 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
   const std::int32_t first = t.leaf_begin[res.leaf];
   const int count = t.leaf_begin[res.leaf + 1] - first;
   const float* screen =
-      &fscreens_[static_cast<std::size_t>(fscreen_begin_[res.leaf]) * screen_depth_ * fstride_];
+      fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[res.leaf]) * screen_depth_ * fstride_;
   int passed[kBatch];
   for (int from = 0; from < count;) {
     const int to = std::min(count, from == 0 ? kFLanes : from + kBatch);
@@ -672,7 +672,7 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
 }
 
 void RegionLocator::PrefetchFiltered(std::int32_t r) const noexcept {
-  const char* rows = reinterpret_cast<const char*>(&fblocks_[static_cast<std::size_t>(fblock_begin_[r]) * fstride_]);
+  const char* rows = reinterpret_cast<const char*>(fblocks_.data() + static_cast<std::size_t>(fblock_begin_[r]) * fstride_);
   const int bytes = std::min(1, fblock_begin_[r + 1] - fblock_begin_[r]) * fstride_ * static_cast<int>(sizeof(float));
   for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
 }
@@ -691,7 +691,7 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
   // slower: the screen row is rarely a region's most violated one.)
   const std::int32_t first = t.leaf_begin[leaf];
   const int count = t.leaf_begin[leaf + 1] - first;
-  const double* screen = &screens_[static_cast<std::size_t>(screen_begin_[leaf]) * stride_];
+  const double* screen = screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_;
   std::int32_t nearest = -1;
   double best = std::numeric_limits<double>::infinity();
   double row0[kBatch];

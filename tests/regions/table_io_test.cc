@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -87,6 +88,33 @@ TEST(TableIo, LocatorWithoutFilterOnHugeDomainMatchesReference) {
     hits += a.region >= 0;
   }
   EXPECT_GT(hits, 0);
+}
+
+// Leaves without candidates (a valid table: the stored regions cover
+// none of the tree's cells): every lookup misses, with and without the
+// float filter, and never reads past its (empty) screens (the fuzzer found
+// an index into an empty vector there; fuzz/regressions/).
+TEST(TableIo, LocatorOnTableWithEmptyLeavesMisses) {
+  Table t = SmallTable();
+  std::fill(t.leaf_begin.begin(), t.leaf_begin.end(), 0);
+  t.leaf_region.clear();
+  t.lead_begin.clear();
+  t.lead_halfspace.clear();
+  ASSERT_EQ(t.Validate(), "");
+  for (bool filter : {true, false}) {
+    online::RegionLocator loc;
+    loc.Setup(t, filter);
+    std::mt19937_64 rng(5);
+    std::vector<double> th(t.parameter_dim);
+    for (int k = 0; k < 200; ++k) {
+      for (int i = 0; i < t.parameter_dim; ++i)
+        th[i] = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
+      const online::LocateResult a = online::Locate(t, th.data()), b = loc.Locate(th.data());
+      ASSERT_EQ(b.region, -1);
+      ASSERT_EQ(a.leaf, b.leaf);
+      ASSERT_EQ(loc.Nearest(b.leaf, th.data(), nullptr), -1);
+    }
+  }
 }
 
 TEST(TableIo, RoundTripsInEveryArchiveKind) {
