@@ -149,16 +149,16 @@ typedef long long L4 __attribute__((vector_size(32), aligned(4)));
 // Whether any / every lane of a comparison mask (lanes 0 or -1) is set: an
 // OR / AND over its four 64-bit quarters (a movemask where the target has
 // one, no per-lane branches).
-inline bool AnyLane(I8 m) noexcept {
+inline bool AnyLane(const I8& m) noexcept {
   const L4 q = reinterpret_cast<L4>(m);
   return (q[0] | q[1] | q[2] | q[3]) != 0;
 }
-inline bool AllLanes(I8 m) noexcept {
+inline bool AllLanes(const I8& m) noexcept {
   const L4 q = reinterpret_cast<L4>(m);
   return (q[0] & q[1] & q[2] & q[3]) == -1;
 }
 // The set lanes of a mask as bits (the rare paths).
-inline unsigned LaneBits(I8 m) noexcept {
+inline unsigned LaneBits(const I8& m) noexcept {
   unsigned bits = 0;
   for (int l = 0; l < kFLanes; ++l) bits |= static_cast<unsigned>(m[l] != 0) << l;
   return bits;
@@ -259,6 +259,19 @@ inline std::int32_t DescendTree(const regions::Table& t, const double* theta, in
   std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
   while (code >= 0) {
     const double v = TreeDot(&t.tree_normal[static_cast<std::size_t>(code) * p], theta, p);
+    ++*nodes;
+    code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
+  }
+  return ~code;
+}
+
+// DescendTree for tables with p = P known at compile time (the TRMS
+// tables' 10): the same TreeDot, unrolled by the compiler.
+template <int P>
+std::int32_t DescendFixed(const regions::Table& t, const double* theta, int* nodes) noexcept {
+  std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
+  while (code >= 0) {
+    const double v = TreeDot(&t.tree_normal[static_cast<std::size_t>(code) * P], theta, P);
     ++*nodes;
     code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
   }
@@ -433,6 +446,19 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
     }
   }
   SetupFilter(t, filter);
+  box_lo_.resize(p_);
+  box_hi_.resize(p_);
+  for (int i = 0; i < p_; ++i) {  // the bounds InDomain compares with, computed as it does
+    box_lo_[i] = t.domain_lb[i] - t.membership_tolerance;
+    box_hi_[i] = t.domain_ub[i] + t.membership_tolerance;
+  }
+}
+
+// InDomain without a branch per comparison (NaN fails both, as there).
+bool RegionLocator::InBox(const double* theta) const noexcept {
+  bool ok = true;
+  for (int i = 0; i < p_; ++i) ok &= (theta[i] >= box_lo_[i]) & (theta[i] <= box_hi_[i]);
+  return ok;
 }
 
 // The filter's bound. theta passed InDomain, so |theta_i| <= M_i (the
@@ -584,8 +610,8 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   LocateResult res;
   if (!table_) return res;
   const regions::Table& t = *table_;
-  if (!InDomain(t, theta)) return res;
-  res.leaf = DescendTree(t, theta, &res.nodes_visited);
+  if (!InBox(theta)) return res;
+  res.leaf = p_ == 10 ? DescendFixed<10>(t, theta, &res.nodes_visited) : DescendTree(t, theta, &res.nodes_visited);
   if (filter_) return LocateFiltered(theta, res);
   const double tol = t.membership_tolerance;
   // The leaf's screen (the first row of every candidate, streamed) rejects
@@ -719,7 +745,7 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
 bool RegionLocator::Contains(std::int32_t r, const double* theta) const noexcept {
   if (!table_ || r < 0 || r >= table_->num_regions()) return false;
   if (filter_) {
-    if (!InDomain(*table_, theta)) return false;  // (and the float bound needs it)
+    if (!InBox(theta)) return false;  // (and the float bound needs it)
     float thf[kMaxFilterDim];
     for (int i = 0; i < p_; ++i) thf[i] = static_cast<float>(theta[i]);
     LocateResult scratch;

@@ -156,6 +156,7 @@ class RegionLocator {
                      LocateResult* res) const noexcept;
   LocateResult LocateFiltered(const double* theta, LocateResult res) const noexcept;
   void PrefetchFiltered(std::int32_t r) const noexcept;
+  bool InBox(const double* theta) const noexcept;  // InDomain, branch-free
 
   const regions::Table* table_ = nullptr;
   int p_ = 0;
@@ -172,6 +173,7 @@ class RegionLocator {
   std::vector<std::int32_t> fblock_begin_;   // R + 1, in 8-row blocks
   std::vector<float> fblocks_;
   std::vector<std::int32_t> fscreen_begin_;  // leaves + 1
+  std::vector<double> box_lo_, box_hi_;      // domain bounds -/+ the tolerance
   int screen_depth_ = 1;                     // screen blocks per group of 8 (lead rows per entry)
   std::vector<float> fscreens_;              // per leaf and group of 8 candidates: screen_depth_ blocks
 };
