@@ -253,25 +253,14 @@ inline double TreeDot(const double* a, const double* theta, int p) noexcept {
 }
 
 // The leaf of theta: node i sends theta left when tree_normal_i' theta <=
-// tree_offset_i (TreeDot). Counts the nodes visited.
+// tree_offset_i (TreeDot). Counts the nodes visited. P > 0: the table's p
+// known at compile time (the TRMS tables' 10), the same TreeDot unrolled.
+template <int P = 0>
 inline std::int32_t DescendTree(const regions::Table& t, const double* theta, int* nodes) noexcept {
-  const int p = t.parameter_dim;
+  const int p = P > 0 ? P : t.parameter_dim;
   std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
   while (code >= 0) {
     const double v = TreeDot(&t.tree_normal[static_cast<std::size_t>(code) * p], theta, p);
-    ++*nodes;
-    code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
-  }
-  return ~code;
-}
-
-// DescendTree for tables with p = P known at compile time (the TRMS
-// tables' 10): the same TreeDot, unrolled by the compiler.
-template <int P>
-std::int32_t DescendFixed(const regions::Table& t, const double* theta, int* nodes) noexcept {
-  std::int32_t code = t.num_nodes() > 0 ? 0 : ~0;
-  while (code >= 0) {
-    const double v = TreeDot(&t.tree_normal[static_cast<std::size_t>(code) * P], theta, P);
     ++*nodes;
     code = v <= t.tree_offset[code] ? t.tree_left[code] : t.tree_right[code];
   }
@@ -611,7 +600,7 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   if (!table_) return res;
   const regions::Table& t = *table_;
   if (!InBox(theta)) return res;
-  res.leaf = p_ == 10 ? DescendFixed<10>(t, theta, &res.nodes_visited) : DescendTree(t, theta, &res.nodes_visited);
+  res.leaf = p_ == 10 ? DescendTree<10>(t, theta, &res.nodes_visited) : DescendTree(t, theta, &res.nodes_visited);
   if (filter_) return LocateFiltered(theta, res);
   const double tol = t.membership_tolerance;
   // The leaf's screen (the first row of every candidate, streamed) rejects
