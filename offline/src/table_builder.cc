@@ -76,6 +76,7 @@ struct RegionLp {
       if (ub(j) > lb(j)) {
         free_.push_back(static_cast<int>(j));
         scale_.push_back((ub(j) - lb(j)) / 2);
+        zmax_.push_back(std::max(std::abs(lb(j)), std::abs(ub(j))) / scale_.back());
       } else {
         fixed_(j) = lb(j);
       }
@@ -152,8 +153,7 @@ struct RegionLp {
       }
       cr_.noalias() -= Gw_ * mu_;  // the residual r
     }
-    for (Eigen::Index j = 0; j < f; ++j)
-      bound += std::abs(cr_(j)) * std::max(std::abs(lb_(free_[j])), std::abs(ub_(free_[j]))) / scale_[j];
+    for (Eigen::Index j = 0; j < f; ++j) bound += std::abs(cr_(j)) * zmax_[j];
     return std::max(c.dot(x), bound);
   }
   /// Chebyshev radius of the polytope within the domain's affine hull
@@ -183,6 +183,7 @@ struct RegionLp {
   Eigen::VectorXd lb_, ub_;
   std::vector<int> free_;  // components with lb < ub
   std::vector<double> scale_;  // their (ub - lb) / 2
+  std::vector<double> zmax_;   // max |z_j| over the box
   Eigen::VectorXd fixed_;  // the fixed components' values (0 at free ones)
   Eigen::VectorXd xr_, cr_, w_, hext_, mu_;
   Eigen::MatrixXd Gw_;

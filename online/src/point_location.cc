@@ -434,13 +434,13 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
       }
     }
   }
-  SetupFilter(t, filter);
   box_lo_.resize(p_);
   box_hi_.resize(p_);
   for (int i = 0; i < p_; ++i) {  // the bounds InDomain compares with, computed as it does
     box_lo_[i] = t.domain_lb[i] - t.membership_tolerance;
     box_hi_[i] = t.domain_ub[i] + t.membership_tolerance;
   }
+  SetupFilter(t, filter);
 }
 
 // InDomain without a branch per comparison (NaN fails both, as there).
@@ -450,9 +450,12 @@ bool RegionLocator::InBox(const double* theta) const noexcept {
   return ok;
 }
 
-// The filter's bound. theta passed InDomain, so |theta_i| <= M_i (the
-// larger magnitude of the two bounds InDomain compares with, as it computes
-// them). With u = 2^-24, a~ = fl(a), theta~ = fl(theta) and d~ the float
+void RegionLocator::ToFloat(const double* theta, float* thf) const noexcept {
+  for (int i = 0; i < p_; ++i) thf[i] = static_cast<float>(theta[i]);
+}
+
+// The filter's bound. theta passed InBox, so |theta_i| <= M_i = max(|box_lo_i|,
+// |box_hi_i|) (BoxMagnitude). With u = 2^-24, a~ = fl(a), theta~ = fl(theta) and d~ the float
 // sum, |d~ - a'theta| <= E_f = 2 ((g_p (1 + u)^2 + 2u + u^2) S + 2^-149 (sum
 // |a_i| + sum M_i + 2p + 2)), S = sum |a_i| M_i, g_p = p u / (1 - p u) (the
 // dot-product bound, Higham, Accuracy and Stability of Numerical
@@ -473,9 +476,9 @@ bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* bl
     const double a = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
     if (!(std::abs(a) <= 1e30)) return false;
     blk[kFLanes * i + lane] = static_cast<float>(a);
-    S += std::abs(a) * filter_bound_[i];
+    S += std::abs(a) * BoxMagnitude(i);
     sum_a += std::abs(a);
-    sum_m += filter_bound_[i];
+    sum_m += BoxMagnitude(i);
   }
   if (!(S + std::abs(b) <= 1e35)) return false;
   const double gp = p_ * u / (1 - p_ * u);
@@ -498,14 +501,9 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
   fblocks_.clear();
   fscreen_begin_.clear();
   fscreens_.clear();
-  filter_bound_.clear();
   if (!wanted || p_ > kMaxFilterDim) return;
-  filter_bound_.assign(p_, 0.0);
-  const double tol = t.membership_tolerance;
-  for (int i = 0; i < p_; ++i) {
-    filter_bound_[i] = std::max(std::abs(t.domain_lb[i] - tol), std::abs(t.domain_ub[i] + tol));
-    if (!(filter_bound_[i] <= 1e30)) return;  // too large for floats: the double path only
-  }
+  for (int i = 0; i < p_; ++i)
+    if (!(BoxMagnitude(i) <= 1e30)) return;  // too large for floats: the double path only
   const float inf = std::numeric_limits<float>::infinity();
   const std::int32_t R = t.num_regions();
   fblock_begin_.assign(static_cast<std::size_t>(R) + 1, 0);
@@ -656,7 +654,7 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
 LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res) const noexcept {
   const regions::Table& t = *table_;
   float thf[kMaxFilterDim];
-  for (int i = 0; i < p_; ++i) thf[i] = static_cast<float>(theta[i]);
+  ToFloat(theta, thf);
   const std::int32_t first = t.leaf_begin[res.leaf];
   const int count = t.leaf_begin[res.leaf + 1] - first;
   const float* screen =
@@ -736,13 +734,13 @@ bool RegionLocator::Contains(std::int32_t r, const double* theta) const noexcept
   if (filter_) {
     if (!InBox(theta)) return false;  // (and the float bound needs it)
     float thf[kMaxFilterDim];
-    for (int i = 0; i < p_; ++i) thf[i] = static_cast<float>(theta[i]);
+    ToFloat(theta, thf);
     LocateResult scratch;
     return HoldsFiltered(r, theta, thf, &scratch);
   }
   return TestBlocks(RegionRows(r), RegionBlocks(r), p_, stride_, theta,
                     table_->membership_tolerance) >= 0 &&
-         InDomain(*table_, theta);
+         InBox(theta);
 }
 
 double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
@@ -756,7 +754,7 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
 }
 
 std::size_t RegionLocator::bytes() const {
-  return (blocks_.size() + screens_.size() + filter_bound_.size()) * sizeof(double) +
+  return (blocks_.size() + screens_.size() + box_lo_.size() + box_hi_.size()) * sizeof(double) +
          (fblocks_.size() + fscreens_.size()) * sizeof(float) +
          (block_begin_.size() + row_index_.size() + screen_begin_.size() + fblock_begin_.size() +
           fscreen_begin_.size()) * sizeof(std::int32_t);

@@ -568,10 +568,11 @@ int RunBench(const Argv& argv) {
   }
   // The controller's own lookup along the closed loop, sample after sample
   // (ExplicitController::Evaluate: theta, the previous sample's region
-  // first, the tree only when theta left it, and the law): what runs every Ts on the controller PC. Each pass
-  // replays the trajectory from a fresh controller, so every sample starts
-  // from the same state in every pass, and the fastest pass per sample is
-  // kept. Its input must equal the tree lookup's law (1e-9 V).
+  // first, the tree only when theta left it, and the law): what runs every
+  // Ts on the controller PC. Each pass replays the trajectory from a reset
+  // controller, so every sample starts from the same state in every pass,
+  // and the fastest pass per sample is kept. Its input must equal the tree
+  // lookup's law (1e-9 V).
   std::vector<double> tc;
   long sequential_hits = 0;
   double sequential_diff = 0;

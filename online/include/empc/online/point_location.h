@@ -53,12 +53,13 @@
 /// counts them). So the filter changes the work, never the answer. The
 /// screens hold every lead row of a candidate, a block per lead row and
 /// group of eight candidates, read while a lane still passes; the first
-/// group is screened by its first row only. Nearest and MaxViolation (the
-/// fallback's warm start, and MaxViolation for diagnostics) stay on the double
-/// blocks.
+/// group is screened by its first row only. Nearest (the fallback's warm
+/// start) and MaxViolation (a diagnostic) stay on the double blocks.
 ///
 /// Setup allocates; everything else is noexcept and allocation-free.
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -157,9 +158,13 @@ class RegionLocator {
   LocateResult LocateFiltered(const double* theta, LocateResult res) const noexcept;
   void PrefetchFiltered(std::int32_t r) const noexcept;
   bool InBox(const double* theta) const noexcept;  // InDomain, branch-free
+  // The largest |theta_i| InBox lets through (the float bound's M_i).
+  double BoxMagnitude(int i) const { return std::max(std::abs(box_lo_[i]), std::abs(box_hi_[i])); }
+  void ToFloat(const double* theta, float* thf) const noexcept;  // p floats
 
   const regions::Table* table_ = nullptr;
   int p_ = 0;
+  std::vector<double> box_lo_, box_hi_;  // domain bounds -/+ the tolerance (InBox)
   int stride_ = 0;  // doubles per block: 4 p coefficients + 4 offsets
   std::vector<std::int32_t> block_begin_;  // R + 1, in blocks
   std::vector<double> blocks_;             // blocks x stride_
@@ -169,11 +174,9 @@ class RegionLocator {
   // The filter: 8 rows per block (p coefficients, alpha, rho), see the .cc.
   bool filter_ = false;
   int fstride_ = 0;                          // floats per block: 8 (p + 2)
-  std::vector<double> filter_bound_;         // M_i, the largest |theta_i| InDomain lets through
   std::vector<std::int32_t> fblock_begin_;   // R + 1, in 8-row blocks
   std::vector<float> fblocks_;
   std::vector<std::int32_t> fscreen_begin_;  // leaves + 1
-  std::vector<double> box_lo_, box_hi_;      // domain bounds -/+ the tolerance
   int screen_depth_ = 1;                     // screen blocks per group of 8 (lead rows per entry)
   std::vector<float> fscreens_;              // per leaf and group of 8 candidates: screen_depth_ blocks
 };
