@@ -3,8 +3,8 @@
 // wrong-version or foreign bytes must give a regions::TableFileError, never
 // a crash, a sanitizer report or another exception; a table that loads must
 // be safe to evaluate (point location, law evaluation, controller set-up),
-// and the packed lookup (float filter on and off) must agree with the
-// reference on it.
+// and the packed lookup (float filter on and off) and the interior balls
+// must agree with the reference on it.
 //
 // Each input is fed
 //   1. whole to DeserializeTable (header, version, checksum, payload), and
@@ -13,6 +13,7 @@
 //      that starts with a table header contributes the bytes after it.
 // Build: scripts/fuzz.sh (clang, -fsanitize=fuzzer,address,undefined).
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
@@ -69,6 +70,34 @@ void Exercise(const regions::Table& t) {
     if (a.region != loc.region || a.leaf != loc.leaf || b.region != loc.region || b.leaf != loc.leaf) {
       std::fprintf(stderr, "table_loader_fuzzer: packed lookup disagrees with the reference\n");
       std::abort();
+    }
+    // The interior ball of the region found (or of the leaf's first
+    // candidate): the same answer as Contains, and the points at 0.999 of
+    // its radius along each free axis (metric: the domain's half-widths)
+    // in the region by the reference test.
+    std::int32_t r = loc.region;
+    if (r < 0 && loc.leaf >= 0 && t.leaf_begin[loc.leaf + 1] > t.leaf_begin[loc.leaf])
+      r = t.leaf_region[t.leaf_begin[loc.leaf]];
+    if (r < 0) continue;
+    online::RegionLocator::InteriorBall ball;
+    const bool in = packed.ContainsWithBall(r, theta.data(), &ball);
+    if (in != packed.Contains(r, theta.data()) || in != online::InRegion(t, r, theta.data())) {
+      std::fprintf(stderr, "table_loader_fuzzer: ContainsWithBall disagrees with Contains\n");
+      std::abort();
+    }
+    if (!(ball.radius2 > 0)) continue;
+    std::vector<double> q = theta;
+    for (std::size_t i = 0; i < p; ++i) {
+      const double w = (t.domain_ub[i] - t.domain_lb[i]) / 2;
+      if (!(w > 0)) continue;
+      for (const double sg : {-1.0, 1.0}) {
+        q[i] = theta[i] + sg * 0.999 * std::sqrt(ball.radius2) * w;
+        if (packed.InBall(ball, q.data()) && !online::InRegion(t, r, q.data())) {
+          std::fprintf(stderr, "table_loader_fuzzer: a point of an interior ball is outside it\n");
+          std::abort();
+        }
+      }
+      q[i] = theta[i];
     }
   }
   online::ExplicitController controller;

@@ -39,6 +39,7 @@ bool ExplicitController::Setup(const regions::Table& t, const QpOptions& options
 void ExplicitController::Reset(const Eigen::Vector2d& sigma) noexcept {
   sigma_ = sigma;
   last_ = LocateResult{};
+  ball_ = RegionLocator::InteriorBall{};
   last_u_ = u_e_;
   hits_ = steps_ = 0;
   fallback_.Reset(sigma);
@@ -52,19 +53,32 @@ ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorX
   theta_.head(6) = x - x_e_;
   theta_.segment(6, 2) = sigma;
   theta_.tail(2) = r - y_e_;
-  // Closed loop: consecutive samples usually stay in the same region, so
-  // the previous sample's region is tested first (the locator's membership
-  // test), then the tree. (A directed walk from it across its most
+  // Closed loop: consecutive samples usually stay in the same region. The
+  // previous sample's region comes with an interior ball (RegionLocator::
+  // ContainsWithBall: every point within its radius passes the region's
+  // test), so while theta stays in the ball no row is read; outside it,
+  // the previous region's rows are tested (and a new ball made), then the
+  // tree. (A directed walk from the previous region across its most
   // violated facets, used before, was slower than the tree on the paper's
   // default tables: closed-loop p99 1.2-2.0 vs 0.6-1.4 us, max 2.1-4.4 vs
   // 0.9-2.7 us, `empc bench` controller_sequential_us.)
   const std::int32_t previous = last_.region;
-  if (previous >= 0 && locator_.Contains(previous, theta_.data())) {
+  bool stays = false;
+  int tests = 0;  // rows read
+  if (previous >= 0) {
+    stays = ball_.region == previous && locator_.InBall(ball_, theta_.data());
+    if (!stays) {
+      tests = table_->region_begin[previous + 1] - table_->region_begin[previous];
+      stays = locator_.ContainsWithBall(previous, theta_.data(), &ball_);
+    }
+  }
+  if (stays) {
     last_ = LocateResult{};
     last_.region = previous;
     last_.law = table_->region_law[previous];
-    last_.halfspace_tests = table_->region_begin[previous + 1] - table_->region_begin[previous];
+    last_.halfspace_tests = tests;  // 0: inside the ball
   } else {
+    ball_.region = -1;
     last_ = locator_.Locate(theta_.data());
     // A miss goes to the QP: warm-start it from the nearest leaf candidate.
     if (last_.region < 0)

@@ -97,6 +97,28 @@ EMPC_LOC_CLONES double MaxValueBelow(const double* blk, int count, int p, int st
   return best;
 }
 
+// The interior ball's row radius: false when a row is above tol (as
+// TestBlocks rejects), else true with *rho = min over the rows of
+// (tol - v_h - rounding) / n_h, n_h the row's scaled norm |W a_h| (0 for a row on fixed components only, whose value cannot change: q = +inf,
+// or NaN when its slack is 0, which the comparison skips; padding: 1).
+EMPC_LOC_CLONES bool BallRadius(const double* blk, const double* norms, int count, int p,
+                                int stride, const double* theta, double tol, double rounding,
+                                double* rho) noexcept {
+  double best = std::numeric_limits<double>::infinity();
+  for (int b = 0; b < count; ++b, blk += stride, norms += kLanes) {
+    V4 v;
+    EMPC_BLOCK_VALUES(blk, p, theta, v);
+    const V4 q = ((V4{tol, tol, tol, tol} - v) - V4{rounding, rounding, rounding, rounding}) /
+                 EMPC_LD4(norms);
+    for (int l = 0; l < kLanes; ++l) {
+      if (v[l] > tol) return false;
+      best = q[l] < best ? q[l] : best;
+    }
+  }
+  *rho = best;
+  return true;
+}
+
 // Largest row value over the blocks and its position (first of ties).
 EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
                                 const double* theta, int* where) noexcept {
@@ -440,7 +462,94 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
     box_lo_[i] = t.domain_lb[i] - t.membership_tolerance;
     box_hi_[i] = t.domain_ub[i] + t.membership_tolerance;
   }
+  SetupBalls(t);
   SetupFilter(t, filter);
+}
+
+// The interior balls' constants. A row value v_h = fl(s (a_h' theta - b_h))
+// (p products, p - 1 sums, one difference, no contraction) is within
+// delta = g_{p+1} max_h (sum_i |a_hi| M_i + |b_h|) of its exact value for
+// every theta in the box (|theta_i| <= M_i, BoxMagnitude), with g_n =
+// n u / (1 - n u), u = 2^-53 (Higham, Accuracy and Stability of Numerical
+// Algorithms, 2nd ed., sec. 3.1). For theta' = theta + d in the box,
+//   fl v_h(theta') <= v_h(theta) + 2 delta + |a_h| |d|,
+// so |W^-1 d| < min_h (tol - v_h(theta) - 2 delta) / |W a_h| keeps every row
+// within tol (W below; over the free components only: d is 0 on the fixed
+// ones). (Subnormal terms: 2^-1074 per operation, added.) No balls
+// when the bound is not finite or p > kMaxDim.
+void RegionLocator::SetupBalls(const regions::Table& t) {
+  fixed_.clear();
+  free_.clear();
+  for (int i = 0; i < p_; ++i) (t.domain_lb[i] == t.domain_ub[i] ? fixed_ : free_).push_back(i);
+  // The ball's metric: |W^-1 d|_2 with W = diag(w), w_i the domain's
+  // half-width (free components); a_h' d <= |W a_h| |W^-1 d| (Cauchy-Schwarz).
+  ball_scale_.assign(static_cast<std::size_t>(p_), 0.0);
+  for (const int i : free_) ball_scale_[i] = 2 / (t.domain_ub[i] - t.domain_lb[i]);
+  double worst = 0;  // max_h sum_i |a_hi| M_i + |b_h|
+  std::vector<double> norm(static_cast<std::size_t>(t.num_halfspaces()), 0.0);
+  for (std::int32_t h = 0; h < t.num_halfspaces(); ++h) {
+    const double* a = &t.halfspace_normal[static_cast<std::size_t>(h) * p_];
+    double s = std::abs(t.halfspace_offset[h]), n2 = 0;
+    for (int i = 0; i < p_; ++i) s += std::abs(a[i]) * BoxMagnitude(i);
+    for (const int i : free_) n2 += (a[i] / ball_scale_[i]) * (a[i] / ball_scale_[i]);
+    worst = std::max(worst, s);
+    norm[h] = std::sqrt(n2) * (1 + 1e-12);  // (rounding of the norm itself)
+  }
+  // Per packed row, as the blocks: |W a_h| (padding: 1).
+  ball_norm_.assign(row_index_.size(), 1.0);
+  for (std::size_t k = 0; k < row_index_.size(); ++k)
+    if (row_index_[k] != kPadRow) ball_norm_[k] = norm[row_index_[k] >= 0 ? row_index_[k] : ~row_index_[k]];
+  const double u = std::ldexp(1.0, -53), n = p_ + 1;
+  const double delta = n * u / (1 - n * u) * worst * (1 + 1e-12) + (p_ + 2) * std::ldexp(1.0, -1074);
+  ball_rounding_ = 2 * delta;
+  bool finite = true;
+  for (const int i : free_) finite &= ball_scale_[i] > 0 && ball_scale_[i] < 1e150;
+  if (!(ball_rounding_ < 1e-3 && worst < 1e150 && finite) || p_ > InteriorBall::kMaxDim)
+    ball_rounding_ = std::numeric_limits<double>::infinity();  // no balls
+}
+
+bool RegionLocator::ContainsWithBall(std::int32_t r, const double* theta,
+                                     InteriorBall* ball) const noexcept {
+  ball->region = -1;
+  ball->radius2 = -1;
+  if (!table_ || r < 0 || r >= table_->num_regions() || !InBox(theta)) return false;
+  // The reference's row sums (the double blocks): rejected at the first
+  // block with a row above tol, as Contains.
+  double rho = 0;
+  if (!BallRadius(RegionRows(r), &ball_norm_[static_cast<std::size_t>(block_begin_[r]) * kLanes],
+                  RegionBlocks(r), p_, stride_, theta, table_->membership_tolerance,
+                  ball_rounding_, &rho))
+    return false;
+  ball->region = r;
+  for (const int i : free_)
+    rho = std::min(rho, std::min(theta[i] - box_lo_[i], box_hi_[i] - theta[i]) * ball_scale_[i]);
+  for (int i = 0; i < p_; ++i) ball->center[i] = theta[i];
+  // (1 - 1e-6): the relative rounding of rho, of the box distances and of
+  // InBall's squared distance, with room to spare. (No balls: rho = -inf.)
+  ball->radius2 = rho > 0 ? rho * rho * (1 - 1e-6) : -1;
+  return true;
+}
+
+bool RegionLocator::InBall(const InteriorBall& ball, const double* theta) const noexcept {
+  if (ball.region < 0 || !(ball.radius2 > 0)) return false;
+  // |W^-1 (theta - center)|^2 over every component (scale 0 on the fixed
+  // ones), four partial sums.
+  const double* w = ball_scale_.data();
+  double s[4] = {0, 0, 0, 0};
+  int i = 0;
+  for (; i + 4 <= p_; i += 4)
+    for (int l = 0; l < 4; ++l) {
+      const double d = (theta[i + l] - ball.center[i + l]) * w[i + l];
+      s[l] += d * d;
+    }
+  for (; i < p_; ++i) {
+    const double d = (theta[i] - ball.center[i]) * w[i];
+    s[0] += d * d;
+  }
+  const double d2 = (s[0] + s[1]) + (s[2] + s[3]);
+  bool same = true;  // fixed components: exactly the center's
+  for (const int f : fixed_) same &= theta[f] == ball.center[f];
+  return same & (d2 < ball.radius2);  // (NaN: false)
 }
 
 // InDomain without a branch per comparison (NaN fails both, as there).
@@ -754,7 +863,8 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
 }
 
 std::size_t RegionLocator::bytes() const {
-  return (blocks_.size() + screens_.size() + box_lo_.size() + box_hi_.size()) * sizeof(double) +
+  return (blocks_.size() + screens_.size() + box_lo_.size() + box_hi_.size() +
+          ball_norm_.size()) * sizeof(double) +
          (fblocks_.size() + fscreens_.size()) * sizeof(float) +
          (block_begin_.size() + row_index_.size() + screen_begin_.size() + fblock_begin_.size() +
           fscreen_begin_.size()) * sizeof(std::int32_t);

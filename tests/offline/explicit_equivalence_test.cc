@@ -175,8 +175,103 @@ void ExpectTreeFindsEveryCoveredPoint(const regions::Table& t, int points, unsig
   EXPECT_EQ(hidden, 0);
 }
 
+// The interior balls (RegionLocator::ContainsWithBall / InBall, metric
+// |W^-1 d|, W = diag(domain half-widths) on the free components): the same
+// answer as Contains for the region found and for another candidate of the
+// leaf; every point of a ball passes Contains, also at 1 - 1e-9 of the
+// radius towards the region's tightest row and towards each box face; and
+// the radius is tight: not below (1 - 1e-5) times the scaled distance to
+// the nearest row (relaxed by tol) or box face, computed here in long
+// double (less the rounding margin).
+void ExpectInteriorBallsHold(const regions::Table& t, int points, unsigned seed) {
+  online::RegionLocator loc;
+  loc.Setup(t);
+  const int p = t.parameter_dim;
+  const double tol = t.membership_tolerance;
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(p);  // half-widths (0: fixed)
+  for (int i = 0; i < p; ++i) w(i) = (t.domain_ub[i] - t.domain_lb[i]) / 2;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss;
+  Eigen::VectorXd th(p), q(p), e(p);
+  long balls = 0, inside_checks = 0;
+  double worst_ratio = 1;
+  for (int k = 0; k < points; ++k) {
+    for (int i = 0; i < p; ++i)
+      th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
+    const online::LocateResult a = online::Locate(t, th.data());
+    if (a.leaf < 0) continue;
+    const std::int32_t other = t.leaf_region[t.leaf_begin[a.leaf] + static_cast<std::int32_t>(
+        rng() % static_cast<std::uint64_t>(t.leaf_begin[a.leaf + 1] - t.leaf_begin[a.leaf]))];
+    online::RegionLocator::InteriorBall ball;
+    ASSERT_EQ(loc.ContainsWithBall(other, th.data(), &ball), loc.Contains(other, th.data()));
+    if (a.region < 0) continue;
+    ASSERT_TRUE(loc.ContainsWithBall(a.region, th.data(), &ball));
+    ASSERT_EQ(ball.region, a.region);
+    ASSERT_TRUE(!loc.InBall(ball, th.data()) || ball.radius2 > 0);
+    if (!(ball.radius2 > 0)) continue;
+    ++balls;
+    const double rho = std::sqrt(ball.radius2);
+    // Independent radius in the scaled space (theta = theta0 + W z): the
+    // nearest row at value tol, |W a_h| over the free components, and the
+    // box faces; long double. Directions e are unit vectors in z.
+    long double nearest = std::numeric_limits<long double>::infinity();
+    Eigen::VectorXd tight = Eigen::VectorXd::Zero(p);
+    for (std::int32_t j = t.region_begin[a.region]; j < t.region_begin[a.region + 1]; ++j) {
+      const std::int32_t s = t.region_halfspace[j], h = s >= 0 ? s : ~s;
+      long double v = 0, n2 = 0;
+      for (int i = 0; i < p; ++i) {
+        const long double ai = t.halfspace_normal[h * p + i];
+        v += ai * th(i);
+        n2 += ai * w(i) * ai * w(i);
+      }
+      if (n2 == 0) continue;  // on fixed components only: its value cannot change
+      const long double sgn = s >= 0 ? 1 : -1;
+      const long double dist = (tol - sgn * (v - t.halfspace_offset[h])) / std::sqrt(n2);
+      if (dist < nearest) {
+        nearest = dist;
+        for (int i = 0; i < p; ++i)
+          tight(i) = static_cast<double>(sgn * t.halfspace_normal[h * p + i] * w(i) / std::sqrt(n2));
+      }
+    }
+    std::vector<Eigen::VectorXd> directions{tight};
+    for (int i = 0; i < p; ++i) {
+      if (!(w(i) > 0)) continue;  // fixed: held equal
+      nearest = std::min<long double>(nearest, (th(i) - (t.domain_lb[i] - tol)) / w(i));
+      nearest = std::min<long double>(nearest, ((t.domain_ub[i] + tol) - th(i)) / w(i));
+      for (const double sg : {-1.0, 1.0}) {
+        directions.push_back(Eigen::VectorXd::Zero(p));
+        directions.back()(i) = sg;
+      }
+    }
+    for (int d = 0; d < 4; ++d) {  // and random directions (free components)
+      for (int i = 0; i < p; ++i) e(i) = w(i) > 0 ? gauss(rng) : 0.0;
+      if (e.norm() > 0) directions.push_back(e.normalized());
+    }
+    for (const Eigen::VectorXd& u : directions) {
+      for (const double f : {0.5, 1 - 1e-9}) {
+        q = th + f * rho * w.cwiseProduct(u);
+        if (!loc.InBall(ball, q.data())) continue;
+        ++inside_checks;
+        ASSERT_TRUE(online::InRegion(t, a.region, q.data()))
+            << "point " << k << " at " << f << " of the radius " << rho;
+      }
+      q = th + 1.001 * rho * w.cwiseProduct(u);
+      ASSERT_FALSE(loc.InBall(ball, q.data()));
+    }
+    // (the rounding margin 2 delta: far below 1e-11 on these tables)
+    worst_ratio = std::min(worst_ratio, static_cast<double>((rho + 1e-11) / nearest));
+  }
+  std::printf("interior balls: %ld balls, %ld points inside them all in their region, smallest "
+              "radius / distance to the nearest facet %.9f\n",
+              balls, inside_checks, worst_ratio);
+  EXPECT_GT(balls, points / 20);
+  EXPECT_GT(inside_checks, balls);
+  EXPECT_GE(worst_ratio, 1 - 1e-5);
+}
+
 void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect_complete) {
   ExpectPackedLocatorMatches(t, points / 4, seed + 100);
+  ExpectInteriorBallsHold(t, points / 20, seed + 300);
   ExpectTreeFindsEveryCoveredPoint(t, points / 10, seed + 200);
   HardQp hard(t);
   std::mt19937_64 rng(seed);
@@ -281,6 +376,7 @@ TEST(ExplicitEquivalence, DeepTreeOfABudgetedTableHidesNoRegion) {
   EXPECT_GE(t.tree_depth, 10);
   ExpectTreeFindsEveryCoveredPoint(t, 20000, 13);
   ExpectPackedLocatorMatches(t, 5000, 14);
+  ExpectInteriorBallsHold(t, 5000, 15);
 }
 
 // Closed loop: explicit and online control give the same trajectory.
@@ -303,6 +399,30 @@ TEST(ExplicitEquivalence, ClosedLoopExplicitEqualsOnline) {
               double(hits) / ex.samples.size());
   EXPECT_LE(worst, 1e-7);
   EXPECT_GT(hits, 0);
+  // Sample after sample (Evaluate), a region answer is a region holding
+  // theta with the law the tree lookup gives there; most samples stay in
+  // the previous region's interior ball (no row read).
+  online::ExplicitController ctl;
+  ASSERT_TRUE(ctl.Setup(b.table));
+  ctl.Reset(on.samples.front().sigma);
+  long in_ball = 0, in_region = 0;
+  Eigen::VectorXd law(b.table.law_dim), law_tree(b.table.law_dim);
+  for (const offline::SimSample& smp : on.samples) {
+    const online::ControlOutput o = ctl.Evaluate(smp.x, smp.sigma, smp.r);
+    if (o.status != online::ControlStatus::kRegion) continue;
+    ++in_region;
+    in_ball += ctl.last_locate().halfspace_tests == 0;
+    const Eigen::VectorXd& th = ctl.theta();
+    ASSERT_TRUE(online::InRegion(b.table, o.region, th.data()));
+    const online::LocateResult tree = online::Locate(b.table, th.data());
+    ASSERT_GE(tree.region, 0);
+    online::EvaluateLaw(b.table, b.table.region_law[o.region], th.data(), law.data());
+    online::EvaluateLaw(b.table, tree.law, th.data(), law_tree.data());
+    EXPECT_LE((law - law_tree).head(2).cwiseAbs().maxCoeff(), 1e-9);
+  }
+  std::printf("controller sample after sample: %ld region answers, %ld from the interior ball\n",
+              in_region, in_ball);
+  EXPECT_GT(in_ball, in_region / 2);
 }
 
 TEST(ExplicitEquivalence, NanMeasurementGivesSafeInputAndKeepsIntegrator) {

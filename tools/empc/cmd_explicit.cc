@@ -574,7 +574,7 @@ int RunBench(const Argv& argv) {
   // and the fastest pass per sample is kept. Its input must equal the tree
   // lookup's law (1e-9 V).
   std::vector<double> tc;
-  long sequential_hits = 0;
+  long sequential_hits = 0, sequential_ball = 0;  // (ball: in the previous region's interior ball)
   double sequential_diff = 0;
   if (!trajectory.empty()) {
     online::ExplicitController ctrl;
@@ -592,6 +592,7 @@ int RunBench(const Argv& argv) {
         if (r > 0) continue;
         if (out.status != online::ControlStatus::kRegion) continue;
         ++sequential_hits;
+        sequential_ball += ctrl.last_locate().halfspace_tests == 0;
         online::EvaluateLaw(t, t.region_law[out.region], pts[k].data(), law.data());
         for (int i = 0; i < 2; ++i)
           sequential_diff = std::max(sequential_diff, std::abs(out.u(i) - t.controller.u_e[i] - law(i)));
@@ -607,6 +608,18 @@ int RunBench(const Argv& argv) {
     const auto st = offline::ComputeStats(v);
     return json{{"points", v.size()}, {"median", st.median}, {"p99", st.p99}, {"max", st.max}};
   };
+  // Closed loop against closed loop: the QP warm-started sample after
+  // sample along the trajectory (the online controller's work) against the
+  // controller's explicit evaluation of the same samples in the same order.
+  json speedup_closed_loop = json::object();
+  if (!tc.empty() && trajectory_points > 0) {
+    const auto qt = offline::ComputeStats(
+        std::vector<double>(tq.begin(), tq.begin() + trajectory_points));
+    const auto ct = offline::ComputeStats(tc);
+    speedup_closed_loop = {{"online_us", {{"median", qt.median}, {"p99", qt.p99}, {"max", qt.max}}},
+                           {"median", ct.median > 0 ? qt.median / ct.median : 0.0},
+                           {"max", ct.max > 0 ? qt.max / ct.max : 0.0}};
+  }
   const auto sn = offline::ComputeStats(nodes), st = offline::ComputeStats(tests),
              si = offline::ComputeStats(iters);
   const double hit_rate = pts.empty() ? 0 : double(hits) / pts.size();
@@ -619,6 +632,7 @@ int RunBench(const Argv& argv) {
             {"explicit_hits_us", stats_json(te_hit)},
             {"controller_sequential_us", stats_json(tc)},
             {"controller_sequential_hits", sequential_hits},
+            {"controller_sequential_ball_hits", sequential_ball},
             {"controller_sequential_max_du0_difference", sequential_diff},
             {"explicit_misses_us", stats_json(te_miss)},
             {"nearest_us", stats_json(tn)},
@@ -628,6 +642,7 @@ int RunBench(const Argv& argv) {
             {"tree_misses_boundary", tree_misses_boundary},
             {"speedup", {{"median", se.median > 0 ? sq.median / se.median : 0.0},
                          {"max", se.max > 0 ? sq.max / se.max : 0.0}}},
+            {"speedup_closed_loop", speedup_closed_loop},
             {"tree_nodes", {{"median", sn.median}, {"max", sn.max}}},
             {"halfspace_tests", {{"median", st.median}, {"max", st.max}}},
             {"qp_iterations", {{"median", si.median}, {"max", si.max}}},
@@ -668,10 +683,18 @@ int RunBench(const Argv& argv) {
     }
     if (!tc.empty()) {
       const auto c = offline::ComputeStats(tc);
-      std::printf("  controller along the closed loop (%zu samples in turn: previous region "
-                  "first, tree if needed, law): median %.3f us, p99 %.3f us, max %.3f us; %ld hits, "
-                  "input vs the tree lookup's law: max diff %.2e V\n",
-                  tc.size(), c.median, c.p99, c.max, sequential_hits, sequential_diff);
+      std::printf("  controller along the closed loop (%zu samples in turn: previous region's "
+                  "interior ball, its rows, tree if needed, law): median %.3f us, p99 %.3f us, "
+                  "max %.3f us; %ld hits (%ld in the ball), input vs the tree lookup's law: max "
+                  "diff %.2e V\n",
+                  tc.size(), c.median, c.p99, c.max, sequential_hits, sequential_ball, sequential_diff);
+      if (!speedup_closed_loop.empty())
+        std::printf("    against the online QP on the same samples in the same order (median %.3f "
+                    "us, max %.3f us): %.1fx median, %.1fx worst\n",
+                    speedup_closed_loop["online_us"]["median"].get<double>(),
+                    speedup_closed_loop["online_us"]["max"].get<double>(),
+                    speedup_closed_loop["median"].get<double>(),
+                    speedup_closed_loop["max"].get<double>());
     }
     std::printf("  online QP: median %.3f us, p99 %.3f us, max %.3f us (iterations median %.0f, max %.0f)\n",
                 sq.median, sq.p99, sq.max, si.median, si.max);

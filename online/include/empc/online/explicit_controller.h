@@ -64,6 +64,7 @@ class ExplicitController {
   double Ts_ = 0;
   LocateResult last_;
   RegionLocator locator_;  // packed copy of the regions (the hot path)
+  RegionLocator::InteriorBall ball_;  // around a point of last_.region (or none)
   std::vector<int> ws_rows_;
   std::vector<signed char> ws_sides_;
   long hits_ = 0, steps_ = 0;

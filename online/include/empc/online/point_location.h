@@ -128,6 +128,28 @@ class RegionLocator {
   /// All rows of region r hold at theta, and theta is in the domain.
   bool Contains(std::int32_t r, const double* theta) const noexcept;
 
+  /// A ball around a point of region r in which every point is in r by
+  /// the same test as Contains (the rows within the tolerance, the domain
+  /// box, fixed components lb = ub held equal): the closed loop's
+  /// certificate that the next sample is still in the previous region.
+  struct InteriorBall {
+    std::int32_t region = -1;  // -1: no ball
+    double radius2 = -1;       // squared radius (0: theta itself only)
+    static constexpr int kMaxDim = 64;
+    double center[kMaxDim];    // theta where it was made (p values)
+  };
+
+  /// Contains(r, theta); when true, also makes *ball (center theta) from
+  /// the row values v_h and the domain box, in the metric |W^-1 d|_2 with
+  /// W = diag(domain half-widths) over the free components:
+  ///   rho = min(min_h (tol - v_h - 2 delta) / |W a_h|,  distance to the box)
+  /// with delta the rounding bound of a row value over the box (see .cc),
+  /// so every theta' with |W^-1 (theta' - theta)| < rho passes Contains(r, .).
+  bool ContainsWithBall(std::int32_t r, const double* theta, InteriorBall* ball) const noexcept;
+
+  /// theta is inside ball (and so in ball.region by Contains).
+  bool InBall(const InteriorBall& ball, const double* theta) const noexcept;
+
   /// max over the rows of r of s (a_h' theta - b_h); *argmax = the signed
   /// halfspace index of the first row attaining it (stored order).
   double MaxViolation(std::int32_t r, const double* theta, std::int32_t* argmax) const noexcept;
@@ -152,6 +174,7 @@ class RegionLocator {
   void PrefetchRegion(std::int32_t r, int blocks) const noexcept;
   // The single-precision filter: its blocks, one row's lane, the lookup.
   void SetupFilter(const regions::Table& t, bool wanted);
+  void SetupBalls(const regions::Table& t);
   bool FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane) const;
   bool HoldsFiltered(std::int32_t r, const double* theta, const float* thf,
                      LocateResult* res) const noexcept;
@@ -164,6 +187,13 @@ class RegionLocator {
 
   const regions::Table* table_ = nullptr;
   int p_ = 0;
+  // The interior balls: per packed row (as row_index_) its scaled norm
+  // |W a_h|; the rounding bound 2 delta; the fixed components
+  // (lb = ub) and the free ones.
+  std::vector<double> ball_norm_;
+  std::vector<double> ball_scale_;  // 1 / w_i (free), 0 (fixed)
+  double ball_rounding_ = 0;
+  std::vector<int> fixed_, free_;
   std::vector<double> box_lo_, box_hi_;  // domain bounds -/+ the tolerance (InBox)
   int stride_ = 0;  // doubles per block: 4 p coefficients + 4 offsets
   std::vector<std::int32_t> block_begin_;  // R + 1, in blocks
