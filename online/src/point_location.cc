@@ -99,17 +99,19 @@ EMPC_LOC_CLONES double MaxValueBelow(const double* blk, int count, int p, int st
 
 // The interior ball's row radius: false when a row is above tol (as
 // TestBlocks rejects), else true with *rho = min over the rows of
-// (tol - v_h - rounding) / n_h, n_h the row's scaled norm |W a_h| (0 for a row on fixed components only, whose value cannot change: q = +inf,
-// or NaN when its slack is 0, which the comparison skips; padding: 1).
-EMPC_LOC_CLONES bool BallRadius(const double* blk, const double* norms, int count, int p,
+// (tol - v_h - rounding) / n_h, n_h the row's scaled norm |W a_h|, as the
+// product with its stored inverse (+inf for a row on fixed components
+// only, whose value cannot change: q = +inf, or NaN for a zero slack, which
+// the comparison skips, or -inf: no ball; padding: 1).
+EMPC_LOC_CLONES bool BallRadius(const double* blk, const double* inv_norms, int count, int p,
                                 int stride, const double* theta, double tol, double rounding,
                                 double* rho) noexcept {
   double best = std::numeric_limits<double>::infinity();
-  for (int b = 0; b < count; ++b, blk += stride, norms += kLanes) {
+  for (int b = 0; b < count; ++b, blk += stride, inv_norms += kLanes) {
     V4 v;
     EMPC_BLOCK_VALUES(blk, p, theta, v);
-    const V4 q = ((V4{tol, tol, tol, tol} - v) - V4{rounding, rounding, rounding, rounding}) /
-                 EMPC_LD4(norms);
+    const V4 q = ((V4{tol, tol, tol, tol} - v) - V4{rounding, rounding, rounding, rounding}) *
+                 EMPC_LD4(inv_norms);
     for (int l = 0; l < kLanes; ++l) {
       if (v[l] > tol) return false;
       best = q[l] < best ? q[l] : best;
@@ -220,6 +222,39 @@ EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, in
   }
   *at = count;
   return 1;
+}
+
+// The interior ball's radius in float (ContainsWithBall with the filter):
+// as TestBlocksF, block by block, and for every lane held for sure (d <=
+// alpha) q = (alpha - d) * inv, inv = 1 / |W a_h| (+inf on fixed components
+// only: q = +inf, or NaN, skipped; padding: alpha = +inf), *rho = min(*rho,
+// q). Sound because |d - a'theta| <= E_f and alpha <= b + tol - e_d - E_f
+// (FilterRow): a'theta' <= d + E_f + |W a| |W^-1 (theta' - theta)| stays
+// below b + tol - e_d, so the double test holds at theta'.
+EMPC_LOC_CLONES int BallBlocksF(const float* blk, const float* inv, int from, int count, int p,
+                                int stride, const float* th, float* rho, int* at,
+                                unsigned* undecided) noexcept {
+  const float inf = std::numeric_limits<float>::infinity();
+  F8 acc = F8{inf, inf, inf, inf, inf, inf, inf, inf};
+  int status = 1;
+  int b = from;
+  for (; b < count; ++b) {
+    const float* q = blk + static_cast<std::size_t>(b) * stride;
+    F8 d;
+    EMPC_FBLOCK_DOT(q, p, th, d);
+    const F8 alpha = EMPC_LD8(q + kFLanes * p);
+    const I8 held = d <= alpha;
+    const F8 r = (alpha - d) * EMPC_LD8(inv + static_cast<std::size_t>(b) * kFLanes);
+    acc = (held & (r < acc)) ? r : acc;
+    if (AllLanes(held)) continue;
+    if (AnyLane(d > EMPC_LD8(q + kFLanes * (p + 1)))) return 0;
+    *undecided = ~LaneBits(held) & 0xffu;
+    status = 2;
+    break;
+  }
+  *at = b;
+  for (int l = 0; l < kFLanes; ++l) *rho = acc[l] < *rho ? acc[l] : *rho;
+  return status;
 }
 
 // Candidates [from, to) (from a multiple of eight) that no screen row of
@@ -495,10 +530,14 @@ void RegionLocator::SetupBalls(const regions::Table& t) {
     worst = std::max(worst, s);
     norm[h] = std::sqrt(n2) * (1 + 1e-12);  // (rounding of the norm itself)
   }
-  // Per packed row, as the blocks: |W a_h| (padding: 1).
-  ball_norm_.assign(row_index_.size(), 1.0);
+  // 1 / |W a_h| per halfspace, and per packed row as the double blocks
+  // (padding: 1); the float blocks' copy is made by SetupFilter.
+  ball_inv_norm_h_.resize(norm.size());
+  for (std::size_t h = 0; h < norm.size(); ++h) ball_inv_norm_h_[h] = 1 / norm[h];
+  ball_inv_norm_.assign(row_index_.size(), 1.0);
   for (std::size_t k = 0; k < row_index_.size(); ++k)
-    if (row_index_[k] != kPadRow) ball_norm_[k] = norm[row_index_[k] >= 0 ? row_index_[k] : ~row_index_[k]];
+    if (row_index_[k] != kPadRow)
+      ball_inv_norm_[k] = ball_inv_norm_h_[row_index_[k] >= 0 ? row_index_[k] : ~row_index_[k]];
   const double u = std::ldexp(1.0, -53), n = p_ + 1;
   const double delta = n * u / (1 - n * u) * worst * (1 + 1e-12) + (p_ + 2) * std::ldexp(1.0, -1074);
   ball_rounding_ = 2 * delta;
@@ -513,14 +552,23 @@ bool RegionLocator::ContainsWithBall(std::int32_t r, const double* theta,
   ball->region = -1;
   ball->radius2 = -1;
   if (!table_ || r < 0 || r >= table_->num_regions() || !InBox(theta)) return false;
-  // The reference's row sums (the double blocks): rejected at the first
-  // block with a row above tol, as Contains.
+  // With the filter: its float rows (HoldsBall, the answer of Contains);
+  // without: the reference's row sums (the double blocks), rejected at the
+  // first block with a row above tol, as Contains.
   double rho = 0;
-  if (!BallRadius(RegionRows(r), &ball_norm_[static_cast<std::size_t>(block_begin_[r]) * kLanes],
-                  RegionBlocks(r), p_, stride_, theta, table_->membership_tolerance,
-                  ball_rounding_, &rho))
+  if (filter_) {
+    float thf[kMaxFilterDim];
+    ToFloat(theta, thf);
+    if (!HoldsBall(r, theta, thf, &rho)) return false;
+  } else if (!BallRadius(RegionRows(r),
+                         &ball_inv_norm_[static_cast<std::size_t>(block_begin_[r]) * kLanes],
+                         RegionBlocks(r), p_, stride_, theta, table_->membership_tolerance,
+                         ball_rounding_, &rho)) {
     return false;
+  }
   ball->region = r;
+  if (!(ball_rounding_ < std::numeric_limits<double>::infinity()))
+    rho = -std::numeric_limits<double>::infinity();  // no balls
   for (const int i : free_)
     rho = std::min(rho, std::min(theta[i] - box_lo_[i], box_hi_[i] - theta[i]) * ball_scale_[i]);
   for (int i = 0; i < p_; ++i) ball->center[i] = theta[i];
@@ -549,13 +597,17 @@ bool RegionLocator::InBall(const InteriorBall& ball, const double* theta) const 
   const double d2 = (s[0] + s[1]) + (s[2] + s[3]);
   bool same = true;  // fixed components: exactly the center's
   for (const int f : fixed_) same &= theta[f] == ball.center[f];
-  return same & (d2 < ball.radius2);  // (NaN: false)
+  same &= d2 < ball.radius2;  // (NaN: false)
+  return same;
 }
 
 // InDomain without a branch per comparison (NaN fails both, as there).
 bool RegionLocator::InBox(const double* theta) const noexcept {
   bool ok = true;
-  for (int i = 0; i < p_; ++i) ok &= (theta[i] >= box_lo_[i]) & (theta[i] <= box_hi_[i]);
+  for (int i = 0; i < p_; ++i) {
+    ok &= theta[i] >= box_lo_[i];
+    ok &= theta[i] <= box_hi_[i];
+  }
   return ok;
 }
 
@@ -610,6 +662,7 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
   fblocks_.clear();
   fscreen_begin_.clear();
   fscreens_.clear();
+  fball_inv_norm_.clear();
   if (!wanted || p_ > kMaxFilterDim) return;
   for (int i = 0; i < p_; ++i)
     if (!(BoxMagnitude(i) <= 1e30)) return;  // too large for floats: the double path only
@@ -639,6 +692,15 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
       }
     }
   }
+  // The interior balls' 1 / |W a_h| per float lane (padding: 1; rounding:
+  // relative 2^-24, within ContainsWithBall's 1 - 1e-6).
+  fball_inv_norm_.assign(static_cast<std::size_t>(fblock_begin_[R]) * kFLanes, 1.0f);
+  for (std::int32_t r = 0; r < R; ++r)
+    for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
+      const std::int32_t sg = t.region_halfspace[j];
+      fball_inv_norm_[static_cast<std::size_t>(fblock_begin_[r]) * kFLanes + (j - t.region_begin[r])] =
+          static_cast<float>(ball_inv_norm_h_[sg >= 0 ? sg : ~sg]);
+    }
   // Screens: per group of eight candidates, screen_depth_ blocks: block q
   // holds each candidate's lead row q (a padding lane where it has fewer;
   // without lead rows, one block of the regions' first rows).
@@ -694,6 +756,37 @@ bool RegionLocator::HoldsFiltered(std::int32_t r, const double* theta, const flo
     }
     from = at + 1;
   }
+}
+
+// HoldsFiltered with the interior ball's radius (BallBlocksF; a row left
+// to the double test gives (tol - v - 2 delta) / |W a_h|, as BallRadius).
+bool RegionLocator::HoldsBall(std::int32_t r, const double* theta, const float* thf,
+                              double* rho) const noexcept {
+  const regions::Table& t = *table_;
+  const std::size_t b0 = static_cast<std::size_t>(fblock_begin_[r]);
+  const float* rows = fblocks_.data() + b0 * fstride_;
+  const float* inv = fball_inv_norm_.data() + b0 * kFLanes;
+  const int count = fblock_begin_[r + 1] - fblock_begin_[r];
+  const double tol = t.membership_tolerance;
+  float rho_f = std::numeric_limits<float>::infinity();
+  double rho_d = std::numeric_limits<double>::infinity();
+  for (int from = 0;;) {
+    int at = 0;
+    unsigned undecided = 0;
+    const int st = BallBlocksF(rows, inv, from, count, p_, fstride_, thf, &rho_f, &at, &undecided);
+    if (st == 0) return false;
+    if (st == 1) break;
+    for (; undecided; undecided &= undecided - 1) {
+      const std::int32_t s = t.region_halfspace[t.region_begin[r] + kFLanes * at + __builtin_ctz(undecided)];
+      const double v = SignedViolation(t, s, theta);
+      if (v > tol) return false;
+      const double q = (tol - v - ball_rounding_) * ball_inv_norm_h_[s >= 0 ? s : ~s];
+      rho_d = q < rho_d ? q : rho_d;
+    }
+    from = at + 1;
+  }
+  *rho = std::min(rho_d, static_cast<double>(rho_f));
+  return true;
 }
 
 void RegionLocator::PrefetchRegion(std::int32_t r, int blocks) const noexcept {
@@ -864,8 +957,8 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
 
 std::size_t RegionLocator::bytes() const {
   return (blocks_.size() + screens_.size() + box_lo_.size() + box_hi_.size() +
-          ball_norm_.size()) * sizeof(double) +
-         (fblocks_.size() + fscreens_.size()) * sizeof(float) +
+          ball_inv_norm_.size() + ball_inv_norm_h_.size() + ball_scale_.size()) * sizeof(double) +
+         (fblocks_.size() + fscreens_.size() + fball_inv_norm_.size()) * sizeof(float) +
          (block_begin_.size() + row_index_.size() + screen_begin_.size() + fblock_begin_.size() +
           fscreen_begin_.size()) * sizeof(std::int32_t);
 }

@@ -7,6 +7,7 @@
 #include <iomanip>
 #include <limits>
 #include <random>
+#include <tuple>
 
 #include "empc/offline/explicit_builder.h"
 #include "empc/offline/simulation.h"
@@ -176,16 +177,20 @@ void ExpectTreeFindsEveryCoveredPoint(const regions::Table& t, int points, unsig
 }
 
 // The interior balls (RegionLocator::ContainsWithBall / InBall, metric
-// |W^-1 d|, W = diag(domain half-widths) on the free components): the same
-// answer as Contains for the region found and for another candidate of the
-// leaf; every point of a ball passes Contains, also at 1 - 1e-9 of the
+// |W^-1 d|, W = diag(domain half-widths) on the free components), from the
+// double rows (filter off) and from the float filter: the same answer as
+// Contains for the region found and for another candidate of the leaf;
+// every point of a ball passes Contains, also at 1 - 1e-9 of the
 // radius towards the region's tightest row and towards each box face; and
-// the radius is tight: not below (1 - 1e-5) times the scaled distance to
-// the nearest row (relaxed by tol) or box face, computed here in long
-// double (less the rounding margin).
+// the double ball's radius is tight: not below (1 - 1e-5) times the scaled
+// distance to the nearest row (relaxed by tol) or box face, computed here
+// in long double (less the rounding margin); the float ball is within it
+// and 0.9 of it on average.
 void ExpectInteriorBallsHold(const regions::Table& t, int points, unsigned seed) {
-  online::RegionLocator loc;
+  online::RegionLocator loc, exact;  // with the float filter (its rows' float bound) and without
   loc.Setup(t);
+  exact.Setup(t, false);
+  ASSERT_TRUE(loc.filtered());
   const int p = t.parameter_dim;
   const double tol = t.membership_tolerance;
   Eigen::VectorXd w = Eigen::VectorXd::Zero(p);  // half-widths (0: fixed)
@@ -194,7 +199,7 @@ void ExpectInteriorBallsHold(const regions::Table& t, int points, unsigned seed)
   std::normal_distribution<double> gauss;
   Eigen::VectorXd th(p), q(p), e(p);
   long balls = 0, inside_checks = 0;
-  double worst_ratio = 1;
+  double worst_ratio = 1, float_ratio_sum = 0, float_ratio_min = 1;
   for (int k = 0; k < points; ++k) {
     for (int i = 0; i < p; ++i)
       th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
@@ -202,15 +207,24 @@ void ExpectInteriorBallsHold(const regions::Table& t, int points, unsigned seed)
     if (a.leaf < 0) continue;
     const std::int32_t other = t.leaf_region[t.leaf_begin[a.leaf] + static_cast<std::int32_t>(
         rng() % static_cast<std::uint64_t>(t.leaf_begin[a.leaf + 1] - t.leaf_begin[a.leaf]))];
-    online::RegionLocator::InteriorBall ball;
-    ASSERT_EQ(loc.ContainsWithBall(other, th.data(), &ball), loc.Contains(other, th.data()));
+    online::RegionLocator::InteriorBall ball, fball;
+    ASSERT_EQ(loc.ContainsWithBall(other, th.data(), &fball), loc.Contains(other, th.data()));
+    ASSERT_EQ(exact.ContainsWithBall(other, th.data(), &ball), loc.Contains(other, th.data()));
     if (a.region < 0) continue;
-    ASSERT_TRUE(loc.ContainsWithBall(a.region, th.data(), &ball));
+    ASSERT_TRUE(loc.ContainsWithBall(a.region, th.data(), &fball));
+    ASSERT_TRUE(exact.ContainsWithBall(a.region, th.data(), &ball));
     ASSERT_EQ(ball.region, a.region);
-    ASSERT_TRUE(!loc.InBall(ball, th.data()) || ball.radius2 > 0);
+    ASSERT_EQ(fball.region, a.region);
+    ASSERT_TRUE(!exact.InBall(ball, th.data()) || ball.radius2 > 0);
     if (!(ball.radius2 > 0)) continue;
     ++balls;
     const double rho = std::sqrt(ball.radius2);
+    // The float ball: never larger than the exact one (up to the rounding
+    // factor), rarely much smaller.
+    const double frho = fball.radius2 > 0 ? std::sqrt(fball.radius2) : 0.0;
+    ASSERT_LE(frho, rho * (1 + 1e-6));
+    float_ratio_sum += frho / rho;
+    float_ratio_min = std::min(float_ratio_min, frho / rho);
     // Independent radius in the scaled space (theta = theta0 + W z): the
     // nearest row at value tol, |W a_h| over the free components, and the
     // box faces; long double. Directions e are unit vectors in z.
@@ -248,23 +262,29 @@ void ExpectInteriorBallsHold(const regions::Table& t, int points, unsigned seed)
       if (e.norm() > 0) directions.push_back(e.normalized());
     }
     for (const Eigen::VectorXd& u : directions) {
-      for (const double f : {0.5, 1 - 1e-9}) {
-        q = th + f * rho * w.cwiseProduct(u);
-        if (!loc.InBall(ball, q.data())) continue;
-        ++inside_checks;
-        ASSERT_TRUE(online::InRegion(t, a.region, q.data()))
-            << "point " << k << " at " << f << " of the radius " << rho;
+      for (const auto& [lo, bl, radius] : {std::tuple{&exact, &ball, rho}, std::tuple{&loc, &fball, frho}}) {
+        if (!(radius > 0)) continue;
+        for (const double f : {0.5, 1 - 1e-9}) {
+          q = th + f * radius * w.cwiseProduct(u);
+          if (!lo->InBall(*bl, q.data())) continue;
+          ++inside_checks;
+          ASSERT_TRUE(online::InRegion(t, a.region, q.data()))
+              << "point " << k << " at " << f << " of the radius " << radius;
+        }
+        q = th + 1.001 * radius * w.cwiseProduct(u);
+        ASSERT_FALSE(lo->InBall(*bl, q.data()));
       }
-      q = th + 1.001 * rho * w.cwiseProduct(u);
-      ASSERT_FALSE(loc.InBall(ball, q.data()));
     }
     // (the rounding margin 2 delta: far below 1e-11 on these tables)
     worst_ratio = std::min(worst_ratio, static_cast<double>((rho + 1e-11) / nearest));
   }
   std::printf("interior balls: %ld balls, %ld points inside them all in their region, smallest "
-              "radius / distance to the nearest facet %.9f\n",
-              balls, inside_checks, worst_ratio);
+              "radius / distance to the nearest facet %.9f; float-filter balls / exact: mean "
+              "%.4f, smallest %.4f\n",
+              balls, inside_checks, worst_ratio, balls ? float_ratio_sum / balls : 0.0,
+              float_ratio_min);
   EXPECT_GT(balls, points / 20);
+  EXPECT_GT(float_ratio_sum, 0.9 * balls);
   EXPECT_GT(inside_checks, balls);
   EXPECT_GE(worst_ratio, 1 - 1e-5);
 }

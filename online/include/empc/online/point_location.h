@@ -178,6 +178,7 @@ class RegionLocator {
   bool FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane) const;
   bool HoldsFiltered(std::int32_t r, const double* theta, const float* thf,
                      LocateResult* res) const noexcept;
+  bool HoldsBall(std::int32_t r, const double* theta, const float* thf, double* rho) const noexcept;
   LocateResult LocateFiltered(const double* theta, LocateResult res) const noexcept;
   void PrefetchFiltered(std::int32_t r) const noexcept;
   bool InBox(const double* theta) const noexcept;  // InDomain, branch-free
@@ -187,10 +188,12 @@ class RegionLocator {
 
   const regions::Table* table_ = nullptr;
   int p_ = 0;
-  // The interior balls: per packed row (as row_index_) its scaled norm
-  // |W a_h|; the rounding bound 2 delta; the fixed components
+  // The interior balls: per packed row (as row_index_) the inverse of its
+  // scaled norm |W a_h|; the rounding bound 2 delta; the fixed components
   // (lb = ub) and the free ones.
-  std::vector<double> ball_norm_;
+  std::vector<double> ball_inv_norm_;
+  std::vector<double> ball_inv_norm_h_;  // per halfspace
+  std::vector<float> fball_inv_norm_;    // per float-block lane (filter)
   std::vector<double> ball_scale_;  // 1 / w_i (free), 0 (fixed)
   double ball_rounding_ = 0;
   std::vector<int> fixed_, free_;
