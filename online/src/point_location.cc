@@ -507,7 +507,7 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
 // every theta in the box (|theta_i| <= M_i, BoxMagnitude), with g_n =
 // n u / (1 - n u), u = 2^-53 (Higham, Accuracy and Stability of Numerical
 // Algorithms, 2nd ed., sec. 3.1). For theta' = theta + d in the box,
-//   fl v_h(theta') <= v_h(theta) + 2 delta + |a_h| |d|,
+//   fl v_h(theta') <= v_h(theta) + 2 delta + |W a_h| |W^-1 d|,
 // so |W^-1 d| < min_h (tol - v_h(theta) - 2 delta) / |W a_h| keeps every row
 // within tol (W below; over the free components only: d is 0 on the fixed
 // ones). (Subnormal terms: 2^-1074 per operation, added.) No balls
@@ -571,7 +571,7 @@ bool RegionLocator::ContainsWithBall(std::int32_t r, const double* theta,
     rho = -std::numeric_limits<double>::infinity();  // no balls
   for (const int i : free_)
     rho = std::min(rho, std::min(theta[i] - box_lo_[i], box_hi_[i] - theta[i]) * ball_scale_[i]);
-  for (int i = 0; i < p_; ++i) ball->center[i] = theta[i];
+  for (int i = 0; i < std::min(p_, InteriorBall::kMaxDim); ++i) ball->center[i] = theta[i];
   // (1 - 1e-6): the relative rounding of rho, of the box distances and of
   // InBall's squared distance, with room to spare. (No balls: rho = -inf.)
   ball->radius2 = rho > 0 ? rho * rho * (1 - 1e-6) : -1;
@@ -579,7 +579,7 @@ bool RegionLocator::ContainsWithBall(std::int32_t r, const double* theta,
 }
 
 bool RegionLocator::InBall(const InteriorBall& ball, const double* theta) const noexcept {
-  if (ball.region < 0 || !(ball.radius2 > 0)) return false;
+  if (ball.region < 0 || !(ball.radius2 > 0) || p_ > InteriorBall::kMaxDim) return false;
   // |W^-1 (theta - center)|^2 over every component (scale 0 on the fixed
   // ones), four partial sums.
   const double* w = ball_scale_.data();

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -115,6 +116,50 @@ TEST(TableIo, LocatorOnTableWithEmptyLeavesMisses) {
       ASSERT_EQ(loc.Nearest(b.leaf, th.data(), nullptr), -1);
     }
   }
+}
+
+// The controller's interior ball on a grid cell, where the answer is known:
+// cell [0, 0.5]^3 of a 2 x 2 x 2 grid, theta = (0.2, 0.3, 0.1); in units of
+// the domain's half-widths (0.5) the nearest face theta_3 >= 0 (relaxed by
+// tol) is (0.1 + tol) / 0.5 away. The float filter's ball is within 1e-4
+// of it, never larger. A table with p > 64 gets no ball (and the locator
+// writes none of its centre).
+TEST(TableIo, InteriorBallOfAGridCellHasTheKnownRadius) {
+  Table t = empc::testing::MakeTableSkeleton(3, 2);
+  offline::TableBuildOptions o;
+  offline::FillTable(empc::testing::MakeGridPartition(3, 2, 2, 3, {}, 7).regions, {}, false, o, t);
+  ASSERT_EQ(t.Validate(), "");
+  const std::vector<double> th = {0.2, 0.3, 0.1};
+  const std::int32_t r = online::Locate(t, th.data()).region;
+  ASSERT_GE(r, 0);
+  const double expected = (0.1 + t.membership_tolerance) / 0.5;
+  for (const bool filter : {false, true}) {
+    online::RegionLocator loc;
+    loc.Setup(t, filter);
+    ASSERT_EQ(loc.filtered(), filter);
+    online::RegionLocator::InteriorBall ball;
+    ASSERT_TRUE(loc.ContainsWithBall(r, th.data(), &ball));
+    const double rho = std::sqrt(ball.radius2);
+    EXPECT_LE(rho, expected * (1 + 1e-12)) << "filter " << filter;
+    EXPECT_GE(rho, expected * (filter ? 1 - 1e-4 : 1 - 1e-6)) << "filter " << filter;
+    std::vector<double> q = th;
+    q[2] = 0.1 - 0.999 * rho * 0.5;  // towards the face, inside the ball
+    EXPECT_TRUE(loc.InBall(ball, q.data()));
+    q[2] = 0.1 - 1.001 * rho * 0.5;
+    EXPECT_FALSE(loc.InBall(ball, q.data()));
+    EXPECT_FALSE(loc.ContainsWithBall(r, std::vector<double>{0.2, 0.7, 0.1}.data(), &ball));
+    EXPECT_EQ(ball.region, -1);
+  }
+  Table big = empc::testing::MakeTableSkeleton(65, 2);
+  offline::FillTable(empc::testing::MakeGridPartition(65, 1, 2, 1, {}, 7).regions, {}, false, o, big);
+  ASSERT_EQ(big.Validate(), "");
+  online::RegionLocator loc;
+  loc.Setup(big);
+  const std::vector<double> mid(65, 0.5);
+  online::RegionLocator::InteriorBall ball;
+  ASSERT_TRUE(loc.ContainsWithBall(0, mid.data(), &ball));
+  EXPECT_EQ(ball.radius2, -1);
+  EXPECT_FALSE(loc.InBall(ball, mid.data()));
 }
 
 TEST(TableIo, RoundTripsInEveryArchiveKind) {

@@ -140,11 +140,14 @@ class RegionLocator {
   };
 
   /// Contains(r, theta); when true, also makes *ball (center theta) from
-  /// the row values v_h and the domain box, in the metric |W^-1 d|_2 with
+  /// the row values and the domain box, in the metric |W^-1 d|_2 with
   /// W = diag(domain half-widths) over the free components:
-  ///   rho = min(min_h (tol - v_h - 2 delta) / |W a_h|,  distance to the box)
-  /// with delta the rounding bound of a row value over the box (see .cc),
-  /// so every theta' with |W^-1 (theta' - theta)| < rho passes Contains(r, .).
+  ///   rho = min(min_h q_h / |W a_h|,  distance to the box)
+  /// with q_h a row's certified room: alpha_h - d_h for a row the float
+  /// filter accepts for sure (float value d_h, threshold alpha_h), else
+  /// tol - v_h - 2 delta (double value v_h, delta its rounding bound over
+  /// the box; see .cc). Every theta' with |W^-1 (theta' - theta)| < rho
+  /// passes Contains(r, .). No ball (radius2 = -1) when p > kMaxDim.
   bool ContainsWithBall(std::int32_t r, const double* theta, InteriorBall* ball) const noexcept;
 
   /// theta is inside ball (and so in ball.region by Contains).
