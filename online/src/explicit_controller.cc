@@ -66,6 +66,7 @@ ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorX
   bool stays = false;
   int tests = 0;  // rows read
   if (previous >= 0) {
+    // (ball_ is none or previous's: ContainsWithBall remakes it or clears it)
     stays = ball_.region == previous && locator_.InBall(ball_, theta_.data());
     if (!stays) {
       tests = table_->region_begin[previous + 1] - table_->region_begin[previous];
@@ -78,7 +79,6 @@ ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorX
     last_.law = table_->region_law[previous];
     last_.halfspace_tests = tests;  // 0: inside the ball
   } else {
-    ball_.region = -1;
     last_ = locator_.Locate(theta_.data());
     // A miss goes to the QP: warm-start it from the nearest leaf candidate.
     if (last_.region < 0)

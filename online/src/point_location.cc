@@ -497,8 +497,8 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
     box_lo_[i] = t.domain_lb[i] - t.membership_tolerance;
     box_hi_[i] = t.domain_ub[i] + t.membership_tolerance;
   }
-  SetupBalls(t);
   SetupFilter(t, filter);
+  SetupBalls(t);  // (in the layout of the rows in use: after the filter)
 }
 
 // The interior balls' constants. A row value v_h = fl(s (a_h' theta - b_h))
@@ -511,46 +511,68 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
 // so |W^-1 d| < min_h (tol - v_h(theta) - 2 delta) / |W a_h| keeps every row
 // within tol (W below; over the free components only: d is 0 on the fixed
 // ones). (Subnormal terms: 2^-1074 per operation, added.) No balls
-// when the bound is not finite or p > kMaxDim.
+// (balls_ false) when the bound is not finite or p > kMaxDim.
 void RegionLocator::SetupBalls(const regions::Table& t) {
+  balls_ = false;
   fixed_.clear();
-  free_.clear();
-  for (int i = 0; i < p_; ++i) (t.domain_lb[i] == t.domain_ub[i] ? fixed_ : free_).push_back(i);
+  ball_inv_norm_.clear();
+  fball_inv_norm_.clear();
   // The ball's metric: |W^-1 d|_2 with W = diag(w), w_i the domain's
-  // half-width (free components); a_h' d <= |W a_h| |W^-1 d| (Cauchy-Schwarz).
+  // half-width (free components; scale 0 on the fixed ones, lb = ub);
+  // a_h' d <= |W a_h| |W^-1 d| (Cauchy-Schwarz).
   ball_scale_.assign(static_cast<std::size_t>(p_), 0.0);
-  for (const int i : free_) ball_scale_[i] = 2 / (t.domain_ub[i] - t.domain_lb[i]);
+  bool finite = true;
+  for (int i = 0; i < p_; ++i) {
+    if (t.domain_lb[i] == t.domain_ub[i]) {
+      fixed_.push_back(i);
+      continue;
+    }
+    ball_scale_[i] = 2 / (t.domain_ub[i] - t.domain_lb[i]);
+    finite &= ball_scale_[i] > 0 && ball_scale_[i] < 1e150;
+  }
   double worst = 0;  // max_h sum_i |a_hi| M_i + |b_h|
-  std::vector<double> norm(static_cast<std::size_t>(t.num_halfspaces()), 0.0);
+  std::vector<double> inv(static_cast<std::size_t>(t.num_halfspaces()), 0.0);  // 1 / |W a_h|
   for (std::int32_t h = 0; h < t.num_halfspaces(); ++h) {
     const double* a = &t.halfspace_normal[static_cast<std::size_t>(h) * p_];
     double s = std::abs(t.halfspace_offset[h]), n2 = 0;
-    for (int i = 0; i < p_; ++i) s += std::abs(a[i]) * BoxMagnitude(i);
-    for (const int i : free_) n2 += (a[i] / ball_scale_[i]) * (a[i] / ball_scale_[i]);
+    for (int i = 0; i < p_; ++i) {
+      s += std::abs(a[i]) * BoxMagnitude(i);
+      if (ball_scale_[i] > 0) n2 += (a[i] / ball_scale_[i]) * (a[i] / ball_scale_[i]);
+    }
     worst = std::max(worst, s);
-    norm[h] = std::sqrt(n2) * (1 + 1e-12);  // (rounding of the norm itself)
+    inv[h] = 1 / (std::sqrt(n2) * (1 + 1e-12));  // (1e-12: rounding of the norm itself)
   }
-  // 1 / |W a_h| per halfspace, and per packed row as the double blocks
-  // (padding: 1); the float blocks' copy is made by SetupFilter.
-  ball_inv_norm_h_.resize(norm.size());
-  for (std::size_t h = 0; h < norm.size(); ++h) ball_inv_norm_h_[h] = 1 / norm[h];
-  ball_inv_norm_.assign(row_index_.size(), 1.0);
-  for (std::size_t k = 0; k < row_index_.size(); ++k)
-    if (row_index_[k] != kPadRow)
-      ball_inv_norm_[k] = ball_inv_norm_h_[row_index_[k] >= 0 ? row_index_[k] : ~row_index_[k]];
   const double u = std::ldexp(1.0, -53), n = p_ + 1;
   const double delta = n * u / (1 - n * u) * worst * (1 + 1e-12) + (p_ + 2) * std::ldexp(1.0, -1074);
   ball_rounding_ = 2 * delta;
-  bool finite = true;
-  for (const int i : free_) finite &= ball_scale_[i] > 0 && ball_scale_[i] < 1e150;
-  if (!(ball_rounding_ < 1e-3 && worst < 1e150 && finite) || p_ > InteriorBall::kMaxDim)
-    ball_rounding_ = std::numeric_limits<double>::infinity();  // no balls
+  balls_ = ball_rounding_ < 1e-3 && worst < 1e150 && finite && p_ <= InteriorBall::kMaxDim;
+  if (!balls_) return;
+  // 1 / |W a_h| in the layout of the rows the ball is made from: the float
+  // blocks' lanes with the filter (rounding: relative 2^-24, within
+  // ContainsWithBall's 1 - 1e-6), else the double blocks'; padding: 1.
+  auto code = [](std::int32_t sg) { return static_cast<std::size_t>(sg >= 0 ? sg : ~sg); };
+  if (filter_) {
+    fball_inv_norm_.assign(static_cast<std::size_t>(fblock_begin_.back()) * kFLanes, 1.0f);
+    for (std::int32_t r = 0; r < t.num_regions(); ++r)
+      for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j)
+        fball_inv_norm_[static_cast<std::size_t>(fblock_begin_[r]) * kFLanes + (j - t.region_begin[r])] =
+            static_cast<float>(inv[code(t.region_halfspace[j])]);
+  } else {
+    ball_inv_norm_.assign(row_index_.size(), 1.0);
+    for (std::size_t k = 0; k < row_index_.size(); ++k)
+      if (row_index_[k] != kPadRow) ball_inv_norm_[k] = inv[code(row_index_[k])];
+  }
 }
 
 bool RegionLocator::ContainsWithBall(std::int32_t r, const double* theta,
                                      InteriorBall* ball) const noexcept {
   ball->region = -1;
   ball->radius2 = -1;
+  if (!balls_) {  // the membership test alone
+    if (!Contains(r, theta)) return false;
+    ball->region = r;
+    return true;
+  }
   if (!table_ || r < 0 || r >= table_->num_regions() || !InBox(theta)) return false;
   // With the filter: its float rows (HoldsBall, the answer of Contains);
   // without: the reference's row sums (the double blocks), rejected at the
@@ -567,19 +589,18 @@ bool RegionLocator::ContainsWithBall(std::int32_t r, const double* theta,
     return false;
   }
   ball->region = r;
-  if (!(ball_rounding_ < std::numeric_limits<double>::infinity()))
-    rho = -std::numeric_limits<double>::infinity();  // no balls
-  for (const int i : free_)
-    rho = std::min(rho, std::min(theta[i] - box_lo_[i], box_hi_[i] - theta[i]) * ball_scale_[i]);
-  for (int i = 0; i < std::min(p_, InteriorBall::kMaxDim); ++i) ball->center[i] = theta[i];
+  for (int i = 0; i < p_; ++i)
+    if (ball_scale_[i] > 0)
+      rho = std::min(rho, std::min(theta[i] - box_lo_[i], box_hi_[i] - theta[i]) * ball_scale_[i]);
+  for (int i = 0; i < p_; ++i) ball->center[i] = theta[i];  // (p <= kMaxDim: balls_)
   // (1 - 1e-6): the relative rounding of rho, of the box distances and of
-  // InBall's squared distance, with room to spare. (No balls: rho = -inf.)
+  // InBall's squared distance, with room to spare.
   ball->radius2 = rho > 0 ? rho * rho * (1 - 1e-6) : -1;
   return true;
 }
 
 bool RegionLocator::InBall(const InteriorBall& ball, const double* theta) const noexcept {
-  if (ball.region < 0 || !(ball.radius2 > 0) || p_ > InteriorBall::kMaxDim) return false;
+  if (ball.region < 0 || !(ball.radius2 > 0)) return false;  // (only made when balls_)
   // |W^-1 (theta - center)|^2 over every component (scale 0 on the fixed
   // ones), four partial sums.
   const double* w = ball_scale_.data();
@@ -662,7 +683,6 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
   fblocks_.clear();
   fscreen_begin_.clear();
   fscreens_.clear();
-  fball_inv_norm_.clear();
   if (!wanted || p_ > kMaxFilterDim) return;
   for (int i = 0; i < p_; ++i)
     if (!(BoxMagnitude(i) <= 1e30)) return;  // too large for floats: the double path only
@@ -692,15 +712,6 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
       }
     }
   }
-  // The interior balls' 1 / |W a_h| per float lane (padding: 1; rounding:
-  // relative 2^-24, within ContainsWithBall's 1 - 1e-6).
-  fball_inv_norm_.assign(static_cast<std::size_t>(fblock_begin_[R]) * kFLanes, 1.0f);
-  for (std::int32_t r = 0; r < R; ++r)
-    for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j) {
-      const std::int32_t sg = t.region_halfspace[j];
-      fball_inv_norm_[static_cast<std::size_t>(fblock_begin_[r]) * kFLanes + (j - t.region_begin[r])] =
-          static_cast<float>(ball_inv_norm_h_[sg >= 0 ? sg : ~sg]);
-    }
   // Screens: per group of eight candidates, screen_depth_ blocks: block q
   // holds each candidate's lead row q (a padding lane where it has fewer;
   // without lead rows, one block of the regions' first rows).
@@ -759,7 +770,8 @@ bool RegionLocator::HoldsFiltered(std::int32_t r, const double* theta, const flo
 }
 
 // HoldsFiltered with the interior ball's radius (BallBlocksF; a row left
-// to the double test gives (tol - v - 2 delta) / |W a_h|, as BallRadius).
+// to the double test gives (tol - v - 2 delta) / |W a_h|, as BallRadius,
+// with the lane's float 1 / |W a_h|).
 bool RegionLocator::HoldsBall(std::int32_t r, const double* theta, const float* thf,
                               double* rho) const noexcept {
   const regions::Table& t = *table_;
@@ -780,7 +792,7 @@ bool RegionLocator::HoldsBall(std::int32_t r, const double* theta, const float* 
       const std::int32_t s = t.region_halfspace[t.region_begin[r] + kFLanes * at + __builtin_ctz(undecided)];
       const double v = SignedViolation(t, s, theta);
       if (v > tol) return false;
-      const double q = (tol - v - ball_rounding_) * ball_inv_norm_h_[s >= 0 ? s : ~s];
+      const double q = (tol - v - ball_rounding_) * inv[kFLanes * at + __builtin_ctz(undecided)];
       rho_d = q < rho_d ? q : rho_d;
     }
     from = at + 1;
@@ -957,7 +969,7 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
 
 std::size_t RegionLocator::bytes() const {
   return (blocks_.size() + screens_.size() + box_lo_.size() + box_hi_.size() +
-          ball_inv_norm_.size() + ball_inv_norm_h_.size() + ball_scale_.size()) * sizeof(double) +
+          ball_inv_norm_.size() + ball_scale_.size()) * sizeof(double) +
          (fblocks_.size() + fscreens_.size() + fball_inv_norm_.size()) * sizeof(float) +
          (block_begin_.size() + row_index_.size() + screen_begin_.size() + fblock_begin_.size() +
           fscreen_begin_.size()) * sizeof(std::int32_t);

@@ -150,7 +150,8 @@ class RegionLocator {
   /// passes Contains(r, .). No ball (radius2 = -1) when p > kMaxDim.
   bool ContainsWithBall(std::int32_t r, const double* theta, InteriorBall* ball) const noexcept;
 
-  /// theta is inside ball (and so in ball.region by Contains).
+  /// theta is inside ball, one this locator made (and so in ball.region
+  /// by Contains).
   bool InBall(const InteriorBall& ball, const double* theta) const noexcept;
 
   /// max over the rows of r of s (a_h' theta - b_h); *argmax = the signed
@@ -191,15 +192,16 @@ class RegionLocator {
 
   const regions::Table* table_ = nullptr;
   int p_ = 0;
-  // The interior balls: per packed row (as row_index_) the inverse of its
-  // scaled norm |W a_h|; the rounding bound 2 delta; the fixed components
-  // (lb = ub) and the free ones.
+  // The interior balls (SetupBalls): whether there are any; 1 / |W a_h| per
+  // row, as the float blocks' lanes (filter) or the double blocks' (else);
+  // the metric's 1 / w_i (0 on fixed components, lb = ub); the rounding
+  // bound 2 delta; the fixed components.
+  bool balls_ = false;
+  std::vector<float> fball_inv_norm_;
   std::vector<double> ball_inv_norm_;
-  std::vector<double> ball_inv_norm_h_;  // per halfspace
-  std::vector<float> fball_inv_norm_;    // per float-block lane (filter)
-  std::vector<double> ball_scale_;  // 1 / w_i (free), 0 (fixed)
+  std::vector<double> ball_scale_;
   double ball_rounding_ = 0;
-  std::vector<int> fixed_, free_;
+  std::vector<int> fixed_;
   std::vector<double> box_lo_, box_hi_;  // domain bounds -/+ the tolerance (InBox)
   int stride_ = 0;  // doubles per block: 4 p coefficients + 4 offsets
   std::vector<std::int32_t> block_begin_;  // R + 1, in blocks
