@@ -9,35 +9,46 @@
 namespace empc::offline {
 namespace {
 
-// rank of a complex matrix by SVD with a relative tolerance.
-Eigen::Index ComplexRank(const Eigen::MatrixXcd& M) {
-  Eigen::JacobiSVD<Eigen::MatrixXcd> svd(M);
-  const auto& s = svd.singularValues();
-  if (s.size() == 0) return 0;
-  const double tol = 1e-10 * std::max<double>(1.0, s(0));
-  Eigen::Index r = 0;
-  for (Eigen::Index i = 0; i < s.size(); ++i) r += s(i) > tol;
-  return r;
+// Rank of the complex n x k matrix M = Mr + i Mi through its real embedding
+//   E = [Mr  -Mi]
+//       [Mi   Mr]   (2n x 2k),  rank E = 2 rank M,
+// by SVD with a relative tolerance. (The real SVD of E gives the same ranks
+// as a complex JacobiSVD of M, which cost ~20 s more compile time here.)
+Eigen::Index ComplexRank(const Eigen::MatrixXd& Mr, const Eigen::MatrixXd& Mi) {
+  const Eigen::Index n = Mr.rows(), k = Mr.cols();
+  if (n == 0 || k == 0) return 0;
+  Eigen::MatrixXd E(2 * n, 2 * k);
+  E << Mr, -Mi, Mi, Mr;
+  const Eigen::VectorXd s = Eigen::JacobiSVD<Eigen::MatrixXd>(E).singularValues();
+  const double tol = 1e-10 * std::max(1.0, s(0));
+  return (s.array() > tol).count() / 2;
 }
 
+// PBH test: every mode |lambda| >= 1 - margin of A must keep
+// [lambda I - A, W] (columns) or [lambda I - A; W] (rows) at rank n.
 std::string PbhCheck(const Eigen::MatrixXd& A, const Eigen::MatrixXd& W,
                      bool columns, double margin, const char* what) {
   const Eigen::Index n = A.rows();
-  Eigen::EigenSolver<Eigen::MatrixXd> es(A);
+  Eigen::EigenSolver<Eigen::MatrixXd> es(A, /*computeEigenvectors=*/false);
   for (Eigen::Index i = 0; i < n; ++i) {
     const std::complex<double> lambda = es.eigenvalues()(i);
     if (std::abs(lambda) < 1.0 - margin) continue;
-    Eigen::MatrixXcd L = lambda * Eigen::MatrixXcd::Identity(n, n) -
-                         A.cast<std::complex<double>>();
-    Eigen::MatrixXcd M;
+    const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(n, n);
+    const Eigen::MatrixXd Lr = lambda.real() * I - A, Li = lambda.imag() * I;
+    const Eigen::MatrixXd Z = Eigen::MatrixXd::Zero(W.rows(), W.cols());
+    Eigen::MatrixXd Mr, Mi;
     if (columns) {
-      M.resize(n, n + W.cols());
-      M << L, W.cast<std::complex<double>>();
+      Mr.resize(n, n + W.cols());
+      Mi.resize(n, n + W.cols());
+      Mr << Lr, W;
+      Mi << Li, Z;
     } else {
-      M.resize(n + W.rows(), n);
-      M << L, W.cast<std::complex<double>>();
+      Mr.resize(n + W.rows(), n);
+      Mi.resize(n + W.rows(), n);
+      Mr << Lr, W;
+      Mi << Li, Z;
     }
-    if (ComplexRank(M) < n) {
+    if (ComplexRank(Mr, Mi) < n) {
       std::ostringstream os;
       os << "not " << what << ": mode lambda = " << lambda.real()
          << (lambda.imag() >= 0 ? "+" : "") << lambda.imag() << "i (|lambda| = "

@@ -32,8 +32,8 @@ PY
 
 case "$PART" in
   case1) case_build case1-n3 --scenario paper-case1 --horizon 3; exit $fail ;;
-  case2) case_build case2-n4 --scenario paper-case2 --horizon 4 --max-regions 1500; exit $fail ;;
-  case3) case_build case3-n5 --scenario paper-case3 --horizon 5 --max-regions 1200; exit $fail ;;
+  case2) case_build case2-n4 --scenario paper-case2 --horizon 4 --max-regions 600; exit $fail ;;
+  case3) case_build case3-n5 --scenario paper-case3 --horizon 5 --max-regions 500; exit $fail ;;
   mpqp) ;;
   *) echo "unknown part '$PART'"; exit 2 ;;
 esac

@@ -2,6 +2,8 @@
 // ZOH discretisation, augmentation and DARE, each against an independent route.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "empc/offline/discretization.h"
 #include "empc/offline/linearization.h"
 #include "empc/offline/riccati.h"
@@ -117,6 +119,30 @@ TEST(Dare, ReportsUnstabilisableMode) {
   EXPECT_THROW(SolveDare(A, B, Eigen::MatrixXd::Identity(2, 2),
                          Eigen::MatrixXd::Identity(1, 1)),
                std::domain_error);
+}
+
+// A complex pair outside the unit circle: the PBH test runs on
+// lambda I - A with Im(lambda) != 0 (the rank goes through its real
+// embedding). Unreachable from B -> error; reachable -> a solution.
+TEST(Dare, ComplexUnstableModeNeedsToBeReachable) {
+  const double r = 1.1, c = std::cos(0.7), s = std::sin(0.7);
+  Eigen::MatrixXd A(3, 3);
+  A << r * c, -r * s, 0, r * s, r * c, 0, 0, 0, 0.5;
+  Eigen::MatrixXd unreachable(3, 1), reachable(3, 1);
+  unreachable << 0, 0, 1;
+  reachable << 1, 0, 1;
+  const Eigen::MatrixXd Q = Eigen::MatrixXd::Identity(3, 3);
+  const Eigen::MatrixXd R = Eigen::MatrixXd::Identity(1, 1);
+  try {
+    SolveDare(A, unreachable, Q, R);
+    FAIL() << "expected a stabilisability error";
+  } catch (const std::domain_error& e) {
+    EXPECT_NE(std::string(e.what()).find("stabilisable"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("i (|lambda| = 1.1"), std::string::npos) << e.what();
+  }
+  const DareSummary d = SolveDare(A, reachable, Q, R);
+  EXPECT_LT(d.relative_residual, 1e-12);
+  EXPECT_LT(d.closed_loop_spectral_radius, 1.0);
 }
 
 }  // namespace
