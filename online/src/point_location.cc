@@ -819,7 +819,9 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   // the candidates whose first row fails, as the reference does at that
   // row; the others get the full test of their rows, in leaf order. The
   // first group of four is screened alone (a hit is usually there), then
-  // batches of kBatch, whose survivors are tested with their rows
+  // batches that double up to kBatch (4, 4, 8, 16, ...: a hit at position
+  // c costs the screens of at most ~2c candidates, where fixed batches of
+  // kBatch screened 256 first), whose survivors are tested with their rows
   // prefetched a few candidates ahead (they are scattered over the packed
   // copy, so the tests would otherwise wait on memory one by one).
   const std::int32_t first = t.leaf_begin[res.leaf];
@@ -827,7 +829,7 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
   const double* screen = screens_.data() + static_cast<std::size_t>(screen_begin_[res.leaf]) * stride_;
   int passed[kBatch];
   for (int from = 0; from < count;) {
-    const int to = std::min(count, from == 0 ? kLanes : from + kBatch);
+    const int to = std::min(count, from == 0 ? kLanes : from + std::min(kBatch, from));
     const int n = ScreenPassing(screen, from, to, p_, stride_, theta, tol, passed);
     res.halfspace_tests += kLanes * ((to - from + kLanes - 1) / kLanes);
     for (int k = 0; k < n; ++k) {
@@ -875,7 +877,9 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
       fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[res.leaf]) * screen_depth_ * fstride_;
   int passed[kBatch];
   for (int from = 0; from < count;) {
-    const int to = std::min(count, from == 0 ? kFLanes : from + kBatch);
+    // Batches grow geometrically (8, 8, 16, 32, ... kBatch): a hit at
+    // position c is then screened over at most ~2c candidates, not kBatch.
+    const int to = std::min(count, from == 0 ? kFLanes : from + std::min(kBatch, from));
     // The first group by its first screen row only (a hit is usually
     // there, and more rows would only add to its test), the others by all
     // their lead rows.
