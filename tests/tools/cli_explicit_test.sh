@@ -61,6 +61,11 @@ d = json.load(open(sys.argv[1]))
 for k in ["points", "hit_rate", "explicit_us", "online_us"]: assert k in d, k
 for k in ["median", "p99", "max"]: assert k in d["explicit_us"] and k in d["online_us"]
 assert d["max_abs_du0_difference"] <= 1e-7
+# The controller's closed-loop samples split by step, every sample once.
+steps = d["controller_sequential_by_step"]
+assert sum(steps[k]["points"] for k in ["ball", "previous_region", "tree"]) == \
+    d["controller_sequential_us"]["points"] == d["trajectory_points"], steps
+assert steps["ball"]["points"] == d["controller_sequential_ball_hits"], steps
 PY
 # Bad input: typed one-line errors.
 printf 'not a table' > "$W/foreign.empc"

@@ -576,13 +576,19 @@ int RunBench(const Argv& argv) {
   std::vector<double> tc;
   long sequential_hits = 0, sequential_ball = 0;  // (ball: in the previous region's interior ball)
   double sequential_diff = 0;
+  // What each sample took (the same in every pass): 0 the previous region's
+  // interior ball, 1 the previous region's rows, 2 the tree (a new region,
+  // or a miss and its QP).
+  std::vector<int> step_kind;
   if (!trajectory.empty()) {
     online::ExplicitController ctrl;
     std::string err;
     if (!ctrl.Setup(t, {}, &err)) throw std::runtime_error("bench: controller setup: " + err);
     tc.assign(trajectory.size(), 1e300);
+    step_kind.assign(trajectory.size(), 2);
     for (int r = 0; r < repeat; ++r) {
       ctrl.Reset(trajectory.front().sigma);
+      std::int32_t previous = -1;
       for (std::size_t k = 0; k < trajectory.size(); ++k) {
         const offline::SimSample& smp = trajectory[k];
         const auto a0 = Clock::now();
@@ -590,6 +596,9 @@ int RunBench(const Argv& argv) {
         const auto a1 = Clock::now();
         tc[k] = std::min(tc[k], Us(a0, a1));
         if (r > 0) continue;
+        const bool same = out.status == online::ControlStatus::kRegion && out.region == previous;
+        step_kind[k] = same ? (ctrl.last_locate().halfspace_tests == 0 ? 0 : 1) : 2;
+        previous = out.status == online::ControlStatus::kRegion ? out.region : -1;
         if (out.status != online::ControlStatus::kRegion) continue;
         ++sequential_hits;
         sequential_ball += ctrl.last_locate().halfspace_tests == 0;
@@ -620,6 +629,14 @@ int RunBench(const Argv& argv) {
                            {"median", ct.median > 0 ? qt.median / ct.median : 0.0},
                            {"max", ct.max > 0 ? qt.max / ct.max : 0.0}};
   }
+  json by_step = json::object();
+  if (!tc.empty()) {
+    std::vector<double> part[3];
+    for (std::size_t k = 0; k < tc.size(); ++k) part[step_kind[k]].push_back(tc[k]);
+    by_step = {{"ball", stats_json(part[0])},
+               {"previous_region", stats_json(part[1])},
+               {"tree", stats_json(part[2])}};
+  }
   const auto sn = offline::ComputeStats(nodes), st = offline::ComputeStats(tests),
              si = offline::ComputeStats(iters);
   const double hit_rate = pts.empty() ? 0 : double(hits) / pts.size();
@@ -633,6 +650,7 @@ int RunBench(const Argv& argv) {
             {"controller_sequential_us", stats_json(tc)},
             {"controller_sequential_hits", sequential_hits},
             {"controller_sequential_ball_hits", sequential_ball},
+            {"controller_sequential_by_step", by_step},
             {"controller_sequential_max_du0_difference", sequential_diff},
             {"explicit_misses_us", stats_json(te_miss)},
             {"nearest_us", stats_json(tn)},
@@ -688,6 +706,18 @@ int RunBench(const Argv& argv) {
                   "max %.3f us; %ld hits (%ld in the ball), input vs the tree lookup's law: max "
                   "diff %.2e V\n",
                   tc.size(), c.median, c.p99, c.max, sequential_hits, sequential_ball, sequential_diff);
+      const auto step_line = [&](const char* what, const char* key) {
+        const json& b = by_step[key];
+        if (b["points"].get<std::size_t>() == 0) return std::string(what) + " 0";
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "%s %zu (median %.3f, max %.3f us)", what,
+                      b["points"].get<std::size_t>(), b["median"].get<double>(),
+                      b["max"].get<double>());
+        return std::string(buf);
+      };
+      std::printf("    by step: %s; %s; %s\n", step_line("in the ball", "ball").c_str(),
+                  step_line("by the previous region's rows", "previous_region").c_str(),
+                  step_line("by the tree (region changes, misses)", "tree").c_str());
       if (!speedup_closed_loop.empty())
         std::printf("    against the online QP on the same samples in the same order (median %.3f "
                     "us, max %.3f us): %.1fx median, %.1fx worst\n",
