@@ -23,7 +23,10 @@
 #    family and none of the n = 40 MPC-like ones (qp_cgal_oracle_test.cc;
 #    one took ~35 s under ASan in CGAL's exact arithmetic), the
 #    random textbook mp-QPs use 25 000 oracle points instead of 1e5
-#    (mpqp_textbook_test.cc); both via __SANITIZE_ADDRESS__.
+#    (mpqp_textbook_test.cc), the complete-table oracles of the explicit
+#    controller too (explicit_equivalence_test.cc), and the partition
+#    sections sample 5 000 points instead of 20 000 (partition_slice_test.cc);
+#    all via __SANITIZE_ADDRESS__.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 phase() { echo "== test.sh: $1 (at ${SECONDS} s)"; }

@@ -329,16 +329,24 @@ void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect
   }
 }
 
+// Under AddressSanitizer the two complete-table oracles use 25 000 points
+// each (the Release pass: 1e5; scripts/test.sh).
+#if defined(__SANITIZE_ADDRESS__)
+constexpr int kOraclePoints = 25000;
+#else
+constexpr int kOraclePoints = 100000;
+#endif
+
 TEST(ExplicitEquivalence, Case1CompleteTableMatchesQpOn1e5Points) {
   const Built b = Build("paper-case1", 3, 1000000);
   ASSERT_TRUE(b.report.mpqp.complete) << b.report.mpqp.stop_reason;
-  OracleCheck(b.table, 100000, 1, true);
+  OracleCheck(b.table, kOraclePoints, 1, true);
 }
 
 TEST(ExplicitEquivalence, Case2OutputConstrainedTableMatchesQpOn1e5Points) {
   const Built b = Build("paper-case2", 3, 1000000);
   ASSERT_TRUE(b.report.mpqp.complete) << b.report.mpqp.stop_reason;
-  OracleCheck(b.table, 100000, 2, true);
+  OracleCheck(b.table, kOraclePoints, 2, true);
 }
 
 // A budgeted table: the controller serves hits from the table and uses the
