@@ -67,7 +67,10 @@ void Exercise(const regions::Table& t) {
       std::abort();
     if (loc.law >= 0) online::EvaluateLaw(t, loc.law, theta.data(), law.data());
     const online::LocateResult a = packed.Locate(theta.data()), b = exact.Locate(theta.data());
-    if (a.region != loc.region || a.leaf != loc.leaf || b.region != loc.region || b.leaf != loc.leaf) {
+    // (and as after a region change: the first group screened by all lead rows)
+    const online::LocateResult c = packed.Locate(theta.data(), true), d = exact.Locate(theta.data(), true);
+    if (a.region != loc.region || a.leaf != loc.leaf || b.region != loc.region || b.leaf != loc.leaf ||
+        c.region != loc.region || c.leaf != loc.leaf || d.region != loc.region || d.leaf != loc.leaf) {
       std::fprintf(stderr, "table_loader_fuzzer: packed lookup disagrees with the reference\n");
       std::abort();
     }

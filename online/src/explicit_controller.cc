@@ -79,7 +79,9 @@ ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorX
     last_.law = table_->region_law[previous];
     last_.halfspace_tests = tests;  // 0: inside the ball
   } else {
-    last_ = locator_.Locate(theta_.data());
+    // (a region change, unless there was no previous region: Locate's
+    // comment)
+    last_ = locator_.Locate(theta_.data(), /*region_change=*/previous >= 0);
     // A miss goes to the QP: warm-start it from the nearest leaf candidate.
     if (last_.region < 0)
       last_.nearest = locator_.Nearest(last_.leaf, theta_.data(), &last_.halfspace_tests);

@@ -807,13 +807,13 @@ void RegionLocator::PrefetchRegion(std::int32_t r, int blocks) const noexcept {
   for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
 }
 
-LocateResult RegionLocator::Locate(const double* theta) const noexcept {
+LocateResult RegionLocator::Locate(const double* theta, bool region_change) const noexcept {
   LocateResult res;
   if (!table_) return res;
   const regions::Table& t = *table_;
   if (!InBox(theta)) return res;
   res.leaf = p_ == 10 ? DescendTree<10>(t, theta, &res.nodes_visited) : DescendTree(t, theta, &res.nodes_visited);
-  if (filter_) return LocateFiltered(theta, res);
+  if (filter_) return LocateFiltered(theta, res, region_change);
   const double tol = t.membership_tolerance;
   // The leaf's screen (the first row of every candidate, streamed) rejects
   // the candidates whose first row fails, as the reference does at that
@@ -836,9 +836,10 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
       const std::int32_t c = first + passed[k];
       // (two blocks: a wrong candidate is usually rejected there)
       if (k + kPrefetchAhead < n) PrefetchRegion(t.leaf_region[first + passed[k + kPrefetchAhead]], 2);
-      if (from > 0 && !t.lead_begin.empty()) {
-        // Past the first group of four (where a hit usually is, and lead
-        // rows would only add to its test): the entry's other lead rows
+      if ((from > 0 || region_change) && !t.lead_begin.empty()) {
+        // Past the first group of four (where a stateless hit usually is,
+        // and lead rows would only add to its test) or after a region
+        // change (Locate's comment): the entry's other lead rows
         // (the first is the screen's), which usually reject a wrong
         // candidate, then the region's rows.
         bool rejected = false;
@@ -867,7 +868,8 @@ LocateResult RegionLocator::Locate(const double* theta) const noexcept {
 // first eight candidates. A screen row that does not fail for sure passes;
 // the full test decides exactly (HoldsFiltered), so the first candidate
 // that holds is the reference's.
-LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res) const noexcept {
+LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res,
+                                           bool region_change) const noexcept {
   const regions::Table& t = *table_;
   float thf[kMaxFilterDim];
   ToFloat(theta, thf);
@@ -880,12 +882,13 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
     // Batches grow geometrically (8, 8, 16, 32, ... kBatch): a hit at
     // position c is then screened over at most ~2c candidates, not kBatch.
     const int to = std::min(count, from == 0 ? kFLanes : from + std::min(kBatch, from));
-    // The first group by its first screen row only (a hit is usually
-    // there, and more rows would only add to its test), the others by all
-    // their lead rows.
+    // The first group by its first screen row only (a stateless hit is
+    // usually there, and more rows would only add to its test), the
+    // others, and the first after a region change, by all their lead rows.
     int blocks = 0;
     const int n = ScreenPassingF(screen, from, to, p_, fstride_, screen_depth_,
-                                 from == 0 ? 1 : screen_depth_, thf, passed, &blocks);
+                                 from == 0 && !region_change ? 1 : screen_depth_, thf, passed,
+                                 &blocks);
     res.halfspace_tests += kFLanes * blocks;
     for (int k = 0; k < n; ++k) {
       const std::int32_t c = first + passed[k];

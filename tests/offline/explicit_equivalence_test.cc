@@ -93,6 +93,13 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(a.region, c.region);
     ASSERT_EQ(a.leaf, c.leaf);
     ASSERT_EQ(a.region, exact.Locate(th.data()).region);
+    // The controller's lookup after a region change (the first group
+    // screened by all its lead rows): the same answer.
+    const online::LocateResult d = loc.Locate(th.data(), /*region_change=*/true);
+    ASSERT_EQ(a.region, d.region);
+    ASSERT_EQ(a.leaf, d.leaf);
+    ASSERT_EQ(a.region, exact.Locate(th.data(), true).region);
+    ASSERT_EQ(a.region, plain.Locate(th.data(), true).region);
     tests += b.halfspace_tests;
     plain_tests += c.halfspace_tests;
     if (a.region < 0) {
@@ -121,6 +128,8 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(a.leaf, b.leaf);
     ASSERT_EQ(a.region, plain.Locate(th.data()).region) << "facet point " << k;
     ASSERT_EQ(a.region, exact.Locate(th.data()).region) << "facet point " << k;
+    ASSERT_EQ(a.region, loc.Locate(th.data(), true).region) << "facet point " << k;
+    ASSERT_EQ(a.region, exact.Locate(th.data(), true).region) << "facet point " << k;
     // The facet point is far within the float filter's error bound of the
     // row: the filter must have left it to the double test.
     rechecks += b.exact_rechecks;

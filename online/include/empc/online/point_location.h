@@ -118,8 +118,17 @@ class RegionLocator {
   void Setup(const regions::Table& t, bool filter = true);
   bool ready() const { return table_ != nullptr; }
 
-  /// As online::Locate(table, theta) (nearest is not filled).
-  LocateResult Locate(const double* theta) const noexcept;
+  /// As online::Locate(table, theta) (nearest is not filled): the same
+  /// region whatever `region_change` says, which only sets the work. A
+  /// stateless lookup's region is usually the leaf's first candidate (the
+  /// leaf order is by hit frequency), so the first group of candidates is
+  /// screened by its first row only. The controller's lookups after theta
+  /// left its region (region_change = true) land further down the leaf
+  /// (position ~24 on average in paper-case2/3's large leaves), so there
+  /// the first group is screened by all its lead rows too, as the later
+  /// batches are: fewer wrong candidates get a full test of rows that are
+  /// not in cache.
+  LocateResult Locate(const double* theta, bool region_change = false) const noexcept;
 
   /// As online::NearestCandidate(table, leaf, theta, tests) (same region;
   /// *tests counts the packed rows read, padding included).
@@ -183,7 +192,7 @@ class RegionLocator {
   bool HoldsFiltered(std::int32_t r, const double* theta, const float* thf,
                      LocateResult* res) const noexcept;
   bool HoldsBall(std::int32_t r, const double* theta, const float* thf, double* rho) const noexcept;
-  LocateResult LocateFiltered(const double* theta, LocateResult res) const noexcept;
+  LocateResult LocateFiltered(const double* theta, LocateResult res, bool region_change) const noexcept;
   void PrefetchFiltered(std::int32_t r) const noexcept;
   bool InBox(const double* theta) const noexcept;  // InDomain, branch-free
   // The largest |theta_i| InBox lets through (the float bound's M_i).
