@@ -12,17 +12,18 @@
 #    built by the Release empc, EMPC_FIXTURE_EMPC); and the model layer's
 #    formula tests (EMPC_SKIP_MODEL_FORMULA_TESTS: closed form vs autodiff,
 #    finite differences, RK4, NLopt trims; the code they check runs
-#    sanitized in every MPC build and closed loop of the other tests);
+#    sanitized in every MPC build and closed loop of the other tests), and
+#    the QP's CGAL oracle (EMPC_SKIP_QP_ORACLE_TESTS: an accuracy check, run
+#    in full by the Release pass; ~2 min of CPU under ASan for compile and
+#    exact arithmetic; the solver runs sanitized in its unit tests and in
+#    every MPC test);
 #  - skipped: "install" (re-tests packaging, not memory safety), the full
 #    N = 5 partitions of paper cases 2 and 3 with their 1e5-point oracles
 #    (~160 s CPU under ASan) and the deep tree test of a 2 000-region
 #    budgeted table (its tree build, ~65 s under ASan, runs the same builder
 #    code as the smaller tables); case 1's full partition and the mp-QP
 #    property tests still run;
-#  - reduced: the CGAL oracle tests check every third problem of each
-#    family and none of the n = 40 MPC-like ones (qp_cgal_oracle_test.cc;
-#    one took ~35 s under ASan in CGAL's exact arithmetic), the
-#    random textbook mp-QPs use 25 000 oracle points instead of 1e5
+#  - reduced: the random textbook mp-QPs use 25 000 oracle points instead of 1e5
 #    (mpqp_textbook_test.cc), the complete-table oracles of the explicit
 #    controller too (explicit_equivalence_test.cc), and the partition
 #    sections sample 5 000 points instead of 20 000 (partition_slice_test.cc);
@@ -41,7 +42,7 @@ phase "sanitized build"
 cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O1 \
       -DCMAKE_C_FLAGS_RELEASE=-O1 -DEMPC_SANITIZE=ON -DEMPC_BUILD_BENCHMARKS=OFF \
       -DEMPC_BUILD_TOOLS=OFF -DEMPC_WITH_MPI=OFF -DEMPC_FIXTURE_EMPC="$PWD/build/bin/empc" \
-      -DEMPC_SKIP_MODEL_FORMULA_TESTS=ON >/dev/null
+      -DEMPC_SKIP_MODEL_FORMULA_TESTS=ON -DEMPC_SKIP_QP_ORACLE_TESTS=ON >/dev/null
 cmake --build build-asan -j"$(nproc)"
 phase "sanitized tests"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

@@ -85,11 +85,19 @@ target_include_directories(online_active_set_qp_test PRIVATE
                            ${PROJECT_SOURCE_DIR}/online/include)
 target_compile_definitions(online_active_set_qp_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
 # Oracle: random and degenerate QPs against CGAL's exact QP solver (Gmpzf).
+# It checks the QP's accuracy, which the Release pass does in full; the
+# sanitized pass of scripts/test.sh skips it (EMPC_SKIP_QP_ORACLE_TESTS: its
+# compile and its exact arithmetic cost ~2 min of CPU under ASan, and the
+# solver code runs sanitized in online_active_set_qp_test and every MPC
+# test).
+option(EMPC_SKIP_QP_ORACLE_TESTS "Do not build the QP's exact (CGAL) oracle tests" OFF)
 find_package(CGAL REQUIRED)
-empc_add_gtest(online_qp_cgal_oracle_test SOURCES online/qp_cgal_oracle_test.cc
-               LIBS empc::online CGAL::CGAL LABELS online)
+if(NOT EMPC_SKIP_QP_ORACLE_TESTS)
+  empc_add_gtest(online_qp_cgal_oracle_test SOURCES online/qp_cgal_oracle_test.cc
+                 LIBS empc::online CGAL::CGAL LABELS online)
+endif()
 # The same oracle on QPs dumped from the closed-loop experiments (every 10th).
-if(EMPC_BUILD_TOOLS)
+if(EMPC_BUILD_TOOLS AND NOT EMPC_SKIP_QP_ORACLE_TESTS)
   foreach(case 1 2 3)
     add_test(NAME qp_dump_paper_case${case}
              COMMAND $<TARGET_FILE:empc> sim --scenario paper-case${case} --controller online

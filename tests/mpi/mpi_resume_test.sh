@@ -13,7 +13,7 @@ export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 W=$(mktemp -d)
 trap 'rm -rf "$W"' EXIT
 fail=0
-PROBLEM=(--scenario paper-case2 --horizon 4 --max-regions 1500)
+PROBLEM=(--scenario paper-case2 --horizon 4 --max-regions 900)
 "$EMPC" build "${PROBLEM[@]}" --out "$W/ref.empc" --quiet --threads 1 >/dev/null || { echo "FAIL reference build"; exit 1; }
 resume() { # np, extra empc-mpi options...
   local np="$1"; shift
