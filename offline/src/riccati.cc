@@ -33,21 +33,12 @@ std::string PbhCheck(const Eigen::MatrixXd& A, const Eigen::MatrixXd& W,
   for (Eigen::Index i = 0; i < n; ++i) {
     const std::complex<double> lambda = es.eigenvalues()(i);
     if (std::abs(lambda) < 1.0 - margin) continue;
-    const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(n, n);
-    const Eigen::MatrixXd Lr = lambda.real() * I - A, Li = lambda.imag() * I;
-    const Eigen::MatrixXd Z = Eigen::MatrixXd::Zero(W.rows(), W.cols());
-    Eigen::MatrixXd Mr, Mi;
-    if (columns) {
-      Mr.resize(n, n + W.cols());
-      Mi.resize(n, n + W.cols());
-      Mr << Lr, W;
-      Mi << Li, Z;
-    } else {
-      Mr.resize(n + W.rows(), n);
-      Mi.resize(n + W.rows(), n);
-      Mr << Lr, W;
-      Mi << Li, Z;
-    }
+    // M = Mr + i Mi = [lambda I - A, W] or [lambda I - A; W]: only its
+    // leading n x n block has an imaginary part, Im(lambda) I.
+    const Eigen::Index rows = columns ? n : n + W.rows(), cols = columns ? n + W.cols() : n;
+    Eigen::MatrixXd Mr(rows, cols), Mi = Eigen::MatrixXd::Zero(rows, cols);
+    Mr << lambda.real() * Eigen::MatrixXd::Identity(n, n) - A, W;  // (fills right or below)
+    Mi.topLeftCorner(n, n).diagonal().setConstant(lambda.imag());
     if (ComplexRank(Mr, Mi) < n) {
       std::ostringstream os;
       os << "not " << what << ": mode lambda = " << lambda.real()
