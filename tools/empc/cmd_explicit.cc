@@ -574,7 +574,7 @@ int RunBench(const Argv& argv) {
   // and the fastest pass per sample is kept. Its input must equal the tree
   // lookup's law (1e-9 V).
   std::vector<double> tc;
-  long sequential_hits = 0, sequential_ball = 0;  // (ball: in the previous region's interior ball)
+  long sequential_hits = 0;
   double sequential_diff = 0;
   // What each sample took (the same in every pass): 0 the previous region's
   // interior ball, 1 the previous region's rows, 2 the tree (a new region,
@@ -601,7 +601,6 @@ int RunBench(const Argv& argv) {
         previous = out.status == online::ControlStatus::kRegion ? out.region : -1;
         if (out.status != online::ControlStatus::kRegion) continue;
         ++sequential_hits;
-        sequential_ball += ctrl.last_locate().halfspace_tests == 0;
         online::EvaluateLaw(t, t.region_law[out.region], pts[k].data(), law.data());
         for (int i = 0; i < 2; ++i)
           sequential_diff = std::max(sequential_diff, std::abs(out.u(i) - t.controller.u_e[i] - law(i)));
@@ -629,14 +628,14 @@ int RunBench(const Argv& argv) {
                            {"median", ct.median > 0 ? qt.median / ct.median : 0.0},
                            {"max", ct.max > 0 ? qt.max / ct.max : 0.0}};
   }
+  std::vector<double> by_kind[3];  // tc by step_kind
+  for (std::size_t k = 0; k < tc.size(); ++k) by_kind[step_kind[k]].push_back(tc[k]);
+  const long sequential_ball = static_cast<long>(by_kind[0].size());  // (in the interior ball)
   json by_step = json::object();
-  if (!tc.empty()) {
-    std::vector<double> part[3];
-    for (std::size_t k = 0; k < tc.size(); ++k) part[step_kind[k]].push_back(tc[k]);
-    by_step = {{"ball", stats_json(part[0])},
-               {"previous_region", stats_json(part[1])},
-               {"tree", stats_json(part[2])}};
-  }
+  if (!tc.empty())
+    by_step = {{"ball", stats_json(by_kind[0])},
+               {"previous_region", stats_json(by_kind[1])},
+               {"tree", stats_json(by_kind[2])}};
   const auto sn = offline::ComputeStats(nodes), st = offline::ComputeStats(tests),
              si = offline::ComputeStats(iters);
   const double hit_rate = pts.empty() ? 0 : double(hits) / pts.size();
@@ -706,18 +705,17 @@ int RunBench(const Argv& argv) {
                   "max %.3f us; %ld hits (%ld in the ball), input vs the tree lookup's law: max "
                   "diff %.2e V\n",
                   tc.size(), c.median, c.p99, c.max, sequential_hits, sequential_ball, sequential_diff);
-      const auto step_line = [&](const char* what, const char* key) {
-        const json& b = by_step[key];
-        if (b["points"].get<std::size_t>() == 0) return std::string(what) + " 0";
+      const auto step_line = [](const char* what, const std::vector<double>& v) {
+        if (v.empty()) return std::string(what) + " 0";
+        const auto st = offline::ComputeStats(v);
         char buf[160];
-        std::snprintf(buf, sizeof buf, "%s %zu (median %.3f, max %.3f us)", what,
-                      b["points"].get<std::size_t>(), b["median"].get<double>(),
-                      b["max"].get<double>());
+        std::snprintf(buf, sizeof buf, "%s %zu (median %.3f, max %.3f us)", what, v.size(),
+                      st.median, st.max);
         return std::string(buf);
       };
-      std::printf("    by step: %s; %s; %s\n", step_line("in the ball", "ball").c_str(),
-                  step_line("by the previous region's rows", "previous_region").c_str(),
-                  step_line("by the tree (region changes, misses)", "tree").c_str());
+      std::printf("    by step: %s; %s; %s\n", step_line("in the ball", by_kind[0]).c_str(),
+                  step_line("by the previous region's rows", by_kind[1]).c_str(),
+                  step_line("by the tree (region changes, misses)", by_kind[2]).c_str());
       if (!speedup_closed_loop.empty())
         std::printf("    against the online QP on the same samples in the same order (median %.3f "
                     "us, max %.3f us): %.1fx median, %.1fx worst\n",

@@ -156,7 +156,8 @@ class RegionLocator {
   /// filter accepts for sure (float value d_h, threshold alpha_h), else
   /// tol - v_h - 2 delta (double value v_h, delta its rounding bound over
   /// the box; see .cc). Every theta' with |W^-1 (theta' - theta)| < rho
-  /// passes Contains(r, .). No ball (radius2 = -1) when p > kMaxDim.
+  /// passes Contains(r, .). No ball (radius2 = -1) when the locator has
+  /// none (p > kMaxDim, or a domain too large for the rounding bound).
   bool ContainsWithBall(std::int32_t r, const double* theta, InteriorBall* ball) const noexcept;
 
   /// theta is inside ball, one this locator made (and so in ball.region
