@@ -5,6 +5,7 @@
 //   build-mpqp/bin/mpqp_bench --benchmark_filter=Textbook
 //   build-mpqp/bin/mpqp_bench --benchmark_filter=PaperN5
 //   build-mpqp/bin/mpqp_bench --benchmark_filter=PaperBudget/.*/30   (30 s budgets; /120: the docs table)
+//   build-mpqp/bin/mpqp_bench --benchmark_filter=PaperRegions        (20 000 regions, 1 and 2 threads)
 #include <benchmark/benchmark.h>
 
 #include <map>
@@ -125,6 +126,25 @@ void BM_PaperBudget(benchmark::State& state) {
   state.counters["coverage"] = Coverage(pp.problem, sol, pp.box.trajectory);
 }
 BENCHMARK(BM_PaperBudget)->ArgsProduct({{1, 2, 3}, {10, 20}, {30, 120}})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+// Region budget (range(2) regions, range(3) threads), grown from the
+// trajectory: deterministic counts, so rates compare across builds and
+// thread counts (a time budget cuts the last level at a random point).
+void BM_PaperRegions(benchmark::State& state) {
+  const PaperProblem& pp = Paper(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  MpqpOptions o;
+  o.threads = static_cast<int>(state.range(3));
+  o.max_regions = state.range(2);
+  o.seeds = pp.box.trajectory;
+  MpqpSolution sol;
+  for (auto _ : state) sol = SolveMpqp(pp.problem, o);
+  Report(state, sol);
+}
+BENCHMARK(BM_PaperRegions)
+    ->ArgsProduct({{1, 2, 3}, {10, 20}, {20000}, {1, 2}})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 
 }  // namespace
 

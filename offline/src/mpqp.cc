@@ -673,19 +673,33 @@ MpqpSolution SolveMpqpWith(const MpqpProblem& problem, const MpqpOptions& option
       j.key = std::move(key);
       jobs.push_back(std::move(j));
     }
-    // Phase C: regions (executor).
-    {
-      std::vector<const std::vector<int>*> ws(jobs.size());
-      std::vector<const Eigen::VectorXd*> pts(jobs.size());
-      for (std::size_t i = 0; i < jobs.size(); ++i) {
-        ws[i] = &jobs[i].W;
-        pts[i] = &tasks[jobs[i].task].s;
+    // Phase C: regions (executor), in chunks when a region budget could stop
+    // the level: a chunk holds what the budget still admits plus a margin
+    // for the jobs that give no region, so a budgeted run does not build a
+    // whole level it then discards. Chunk sizes follow from counts only, so
+    // the result does not depend on the thread count.
+    results.assign(jobs.size(), RegionResult());
+    std::size_t computed = 0;
+    const auto compute_chunk = [&]() {
+      std::size_t n = jobs.size() - computed;
+      const long left = o.max_regions - static_cast<long>(regions.size());
+      if (left >= 0 && static_cast<std::size_t>(left) < n / 2)
+        n = std::min(n, static_cast<std::size_t>(left) + static_cast<std::size_t>(left) / 4 + 64);
+      std::vector<const std::vector<int>*> ws(n);
+      std::vector<const Eigen::VectorXd*> pts(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        ws[i] = &jobs[computed + i].W;
+        pts[i] = &tasks[jobs[computed + i].task].s;
       }
-      executor.ComputeRegions(ws, pts, deadline, &results);
-    }
+      std::vector<RegionResult> chunk;
+      executor.ComputeRegions(ws, pts, deadline, &chunk);
+      for (std::size_t i = 0; i < n; ++i) results[computed + i] = std::move(chunk[i]);
+      computed += n;
+    };
     // Phase D: accept in order (serial).
     std::size_t ji = 0;
     for (; ji < jobs.size(); ++ji) {
+      if (ji == computed) compute_chunk();
       Job& j = jobs[ji];
       RegionResult& res = results[ji];
       if (!res.done) break;
