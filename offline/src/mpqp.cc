@@ -316,19 +316,40 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
       fpoint[a1] = xc + t1 * G.row(j).transpose();
     }
   }
-  // Each redundancy LP starts at the centre (a warm start from the previous
-  // LP's optimal vertex was measured: no faster, slightly less robust).
-  Eigen::VectorXd x(p), c(p);
-  for (int j = 0; j < r; ++j) {
-    if (marked[j]) continue;
-    en[j] = 0;
+  // Redundancy by Clarkson's method: row j is first tested by an LP over the
+  // facets known so far (F, a subset of the rows, so its optimum bounds the
+  // full LP's from above): max g_j's over F <= h_j + tol proves j redundant.
+  // Otherwise the LP stops at a point x of F's polytope past row j; the
+  // segment from the centre to x leaves the region through its first row
+  // (uniquely hit: a facet, with a point in its relative interior). If that
+  // is j, j is a facet; otherwise the row hit joins F and j is tested again.
+  // Only a tie or an unfinished LP falls back to the LP over all rows.
+  // Each LP starts at the centre (a warm start from the previous LP's optimal
+  // vertex was measured: at most 5 % faster, and it changes which facets
+  // are found where, with more unresolved steps).
+  Eigen::VectorXd x(p), c(p), dir(p);
+  Eigen::MatrixXd& Gf = ws.Gf;
+  Eigen::VectorXd& hf = ws.hf;
+  if (Gf.rows() < r || Gf.cols() != p) Gf.resize(r, p);
+  if (hf.size() < r) hf.resize(r);
+  int nF = 0;
+  std::vector<char> inF(r, 0);
+  const auto add_to_F = [&](int i) {
+    Gf.row(nF) = G.row(i);
+    hf(nF) = h(i);
+    inF[i] = 1;
+    ++nF;
+  };
+  for (int j = 0; j < r; ++j)
+    if (marked[j]) add_to_F(j);
+  ws.enf.assign(r, 1);
+  const auto full_lp = [&](int j) {
     x = xc;
-    c = G.row(j).transpose();
     ++ws.lp_solves;
     const ActiveSetLpStatus st = ws.lp.Maximize(G, h, en, c, x, h(j) + o.redundancy_tolerance);
     if (st == ActiveSetLpStatus::kOptimal) {  // redundant: stays disabled
       ++ws.lp_redundant;
-      continue;
+      return;
     }
     en[j] = 1;
     if (st == ActiveSetLpStatus::kReached) {
@@ -337,6 +358,56 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
       fpoint[j] = xc + t * (x - xc);
     } else {
       fpoint[j] = Eigen::VectorXd();  // unknown: kept, no step
+    }
+  };
+  for (int j = 0; j < r; ++j) {
+    if (marked[j]) continue;
+    en[j] = 0;
+    c = G.row(j).transpose();
+    bool decided = false;
+    for (int round = 0; round <= r && !decided; ++round) {
+      x = xc;
+      ++ws.lp_solves;
+      const ActiveSetLpStatus st =
+          ws.lp.Maximize(Gf.topRows(nF), hf.head(nF), ws.enf, c, x, h(j) + o.redundancy_tolerance);
+      if (st == ActiveSetLpStatus::kOptimal) {  // redundant over F, so over all rows
+        ++ws.lp_redundant;
+        decided = true;
+        break;
+      }
+      if (st != ActiveSetLpStatus::kReached) break;
+      // Shoot from the centre towards x (x is past row j, inside F).
+      dir = x - xc;
+      double t1 = std::numeric_limits<double>::infinity(), t2 = t1;
+      int a1 = -1;
+      for (int i = 0; i < r; ++i) {
+        if (!en[i] && i != j) continue;
+        const double gd = G.row(i).dot(dir);
+        if (gd <= 1e-12) continue;
+        const double t = slack(i) / gd;
+        if (t < t1) {
+          t2 = t1;
+          t1 = t;
+          a1 = i;
+        } else if (t < t2) {
+          t2 = t;
+        }
+      }
+      if (a1 < 0 || !(t2 > t1 * (1 + 1e-7) + 1e-12) || !(t1 < 1.0) || inF[a1]) break;
+      fpoint[a1] = xc + t1 * dir;
+      ++ws.ray_facets;
+      if (a1 == j) {  // j is a facet
+        en[j] = 1;
+        add_to_F(j);
+        decided = true;
+        break;
+      }
+      marked[a1] = 1;  // a facet: not tested again
+      add_to_F(a1);
+    }
+    if (!decided) {
+      full_lp(j);
+      if (en[j] && !inF[j]) add_to_F(j);
     }
   }
   // Assemble.

@@ -64,6 +64,9 @@ struct Workspace {
   Eigen::MatrixXd Gext;
   Eigen::VectorXd hext;
   std::vector<char> en_ext;
+  Eigen::MatrixXd Gf;  // Clarkson's facet rows (ComputeRegion)
+  Eigen::VectorXd hf;
+  std::vector<char> enf;
   long qp_solves = 0, lp_solves = 0, lp_redundant = 0, ray_facets = 0;
 };
 // Sets up the QP of ws for S (throws std::invalid_argument on failure).

@@ -7,7 +7,7 @@
 
 namespace empc::offline::internal {
 
-bool ActiveSetLp::AddRow(const Eigen::MatrixXd& G, int row) {
+bool ActiveSetLp::AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row) {
   const int d = static_cast<int>(G.cols());
   if (k_ >= d) return false;
   v_ = G.row(row).transpose();
@@ -56,7 +56,8 @@ void ActiveSetLp::RemoveRow(int pos) {
   work_.erase(work_.begin() + pos);
 }
 
-ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::MatrixXd& G, const Eigen::VectorXd& h,
+ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
+                                        const Eigen::Ref<const Eigen::VectorXd>& h,
                                const std::vector<char>& enabled, const Eigen::VectorXd& c,
                                Eigen::VectorXd& x, double stop_value, int max_iterations,
                                const std::vector<int>* start_rows) {

@@ -26,7 +26,8 @@ class ActiveSetLp {
   // Stops early with kReached once c'x >= stop_value. `start_rows` (may be
   // null) are rows tight at x to start the working set with (a warm start
   // from a vertex); disabled ones are skipped.
-  ActiveSetLpStatus Maximize(const Eigen::MatrixXd& G, const Eigen::VectorXd& h,
+  ActiveSetLpStatus Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
+                             const Eigen::Ref<const Eigen::VectorXd>& h,
                     const std::vector<char>& enabled, const Eigen::VectorXd& c,
                     Eigen::VectorXd& x, double stop_value, int max_iterations = 0,
                     const std::vector<int>* start_rows = nullptr);
@@ -35,7 +36,7 @@ class ActiveSetLp {
   const std::vector<int>& working_rows() const { return work_; }
 
  private:
-  bool AddRow(const Eigen::MatrixXd& G, int row);
+  bool AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row);
   void RemoveRow(int pos);
 
   std::vector<int> work_;

@@ -142,7 +142,7 @@ struct MpqpSummary {
   bool exhausted = false;
   long facets = 0;                   ///< non-domain facets stepped across
   long lp_redundant = 0;             ///< redundancy LPs that proved a row redundant
-  long ray_facets = 0;               ///< facets identified by ray shooting (no LP)
+  long ray_facets = 0;               ///< facets found by ray shooting (normal rays; Clarkson shots)
   long facet_centres = 0;            ///< facets re-centred (facet Chebyshev LP) after a failed step
   long thin_facets = 0;              ///< facets with (p-1)-radius below min_radius (not stepped)
   /// Regions found by building a facet's natural neighbour set (parent set
