@@ -343,6 +343,8 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   for (int j = 0; j < r; ++j)
     if (marked[j]) add_to_F(j);
   ws.enf.assign(r, 1);
+  int cache_nF = -1;
+  Eigen::VectorXd mu(p);
   const auto full_lp = [&](int j) {
     x = xc;
     ++ws.lp_solves;
@@ -366,10 +368,37 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     c = G.row(j).transpose();
     bool decided = false;
     for (int round = 0; round <= r && !decided; ++round) {
-      x = xc;
-      ++ws.lp_solves;
-      const ActiveSetLpStatus st =
-          ws.lp.Maximize(Gf.topRows(nF), hf.head(nF), ws.enf, c, x, h(j) + o.redundancy_tolerance);
+      if (cache_nF != nF) {
+        ws.vertex_cache.clear();
+        cache_nF = nF;
+      }
+      // An optimal vertex of an earlier LP over the same F is optimal for c
+      // too when c lies in the cone of its d rows (multipliers >= 0).
+      int hit = -1;
+      for (std::size_t v = 0; v < ws.vertex_cache.size() && hit < 0; ++v) {
+        const auto& vx = ws.vertex_cache[v];
+        mu = vx.R.triangularView<Eigen::Upper>().solve(vx.U.transpose() * c);
+        if (mu.minCoeff() >= -1e-12 * (1.0 + c.norm())) hit = static_cast<int>(v);
+      }
+      ActiveSetLpStatus st;
+      if (hit >= 0) {
+        x = ws.vertex_cache[hit].x;
+        st = c.dot(x) >= h(j) + o.redundancy_tolerance ? ActiveSetLpStatus::kReached
+                                                         : ActiveSetLpStatus::kOptimal;
+        if (hit > 0) std::swap(ws.vertex_cache[hit], ws.vertex_cache[0]);
+      } else {
+        x = xc;
+        ++ws.lp_solves;
+        st = ws.lp.Maximize(Gf.topRows(nF), hf.head(nF), ws.enf, c, x, h(j) + o.redundancy_tolerance);
+        if (st == ActiveSetLpStatus::kOptimal && ws.lp.working_size() == p) {
+          if (ws.vertex_cache.size() < kVertexCache) ws.vertex_cache.emplace_back();
+          std::rotate(ws.vertex_cache.rbegin(), ws.vertex_cache.rbegin() + 1, ws.vertex_cache.rend());
+          auto& vx = ws.vertex_cache[0];
+          vx.x = x;
+          vx.U = ws.lp.factor_u();
+          vx.R = ws.lp.factor_r();
+        }
+      }
       if (st == ActiveSetLpStatus::kOptimal) {  // redundant over F, so over all rows
         ++ws.lp_redundant;
         decided = true;

@@ -34,6 +34,13 @@ class ActiveSetLp {
   int iterations() const { return iterations_; }
   /// Working rows at return (for warm starts).
   const std::vector<int>& working_rows() const { return work_; }
+  /// The working rows' factor Aw' = U R at return (leading k x k of R used):
+  /// with k = d at an optimal vertex, c' = U R mu gives the multipliers of
+  /// any other objective c' at that vertex (mu >= 0: the vertex is optimal
+  /// for c' too).
+  int working_size() const { return k_; }
+  const Eigen::MatrixXd& factor_u() const { return U_; }
+  const Eigen::MatrixXd& factor_r() const { return R_; }
 
  private:
   bool AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row);

@@ -141,7 +141,7 @@ struct MpqpSummary {
   /// so far (docs/mpqp.md, "Known weaknesses").
   bool exhausted = false;
   long facets = 0;                   ///< non-domain facets stepped across
-  long lp_redundant = 0;             ///< redundancy LPs that proved a row redundant
+  long lp_redundant = 0;             ///< rows proved redundant (by an LP, or an earlier LP's optimal vertex)
   long ray_facets = 0;               ///< facets found by ray shooting (normal rays; Clarkson shots)
   long facet_centres = 0;            ///< facets re-centred (facet Chebyshev LP) after a failed step
   long thin_facets = 0;              ///< facets with (p-1)-radius below min_radius (not stepped)
