@@ -27,6 +27,8 @@ namespace empc::offline {
 namespace internal {
 namespace {
 constexpr double kAbsent = 1e20;
+// Tasks per chunk of a BFS level (phases A-D run per chunk).
+constexpr std::size_t kTaskChunk = 4096;
 }  // namespace
 
 Eigen::VectorXd Scaled::ToS(const Eigen::VectorXd& theta) const {
@@ -710,145 +712,158 @@ MpqpSolution SolveMpqpWith(const MpqpProblem& problem, const MpqpOptions& option
     level_visited.clear();
     level_lowdim.clear();
     ++sum.levels;
-    // Phase A: QPs at the task points (executor).
-    {
-      std::vector<const Eigen::VectorXd*> pts(tasks.size());
-      std::vector<const std::vector<int>*> warm(tasks.size());
-      for (std::size_t i = 0; i < tasks.size(); ++i) {
-        const Task& t = tasks[i];
-        pts[i] = &t.s;
-        // Retries past the first solve cold: the warm start may steer the dual
-        // active set into a degenerate (lower-dimensional) basis.
-        warm[i] = t.parent >= 0 && t.attempt < 2 ? &regions[t.parent].W : nullptr;
-      }
-      executor.SolveQps(pts, warm, &qpOut, &qpW);
-    }
-    // Phase B: claim new active sets (serial, in task order).
-    std::vector<Job> jobs;
+    // The level's tasks go through phases A-D in chunks of kTaskChunk, so a
+    // budget stops a level after the chunk it is met in rather than after
+    // solving every QP of the level (chunk sizes are counts: the result does
+    // not depend on the thread count). A later chunk's claims see what the
+    // earlier chunks' regions taught (lower-dimensional sets, reduced sets).
     std::vector<Task> next;
-    for (std::size_t i = 0; i < tasks.size(); ++i) {
-      const Task& t = tasks[i];
-      if (qpOut[i] == QpOutcome::kInfeasible) {
-        if (t.parent >= 0) ++sum.infeasible_steps;
-        continue;
-      }
-      if (qpOut[i] == QpOutcome::kFailure) {
-        make_retry(t, &next);
-        continue;
-      }
-      Key key = MakeKey(qpW[i], S.m);
-      // The facet's natural neighbour: the parent's set with the entering
-      // row added (primal facet) or the leaving one removed (dual facet).
-      // Where the partition is degenerate, a facet can border several
-      // regions and the step point reaches only one of them; when the QP
-      // there returns another set, the natural one is built too (from the
-      // same point), so a region on the far side is not missed just because
-      // the step point lies in its neighbour.
-      std::vector<int> Wn;
-      if (t.parent >= 0 && NaturalNeighbourSet(regions[t.parent], t.step.row, &Wn) && Wn != qpW[i]) {
-        Key nk = MakeKey(Wn, S.m);
-        if (!lowdim.count(nk) && visited.insert(nk).second) {
-          level_visited.push_back(nk);
-          Job j;
-          j.task = static_cast<int>(i);
-          j.W = std::move(Wn);
-          j.key = std::move(nk);
-          j.natural = true;
-          jobs.push_back(std::move(j));
+    std::size_t task_end = 0, jobs_left = 0;
+    for (std::size_t task_begin = 0; task_begin < tasks.size() && !stopped; task_begin = task_end) {
+      task_end = std::min(tasks.size(), task_begin + kTaskChunk);
+      const std::size_t n_chunk = task_end - task_begin;
+      // Phase A: QPs at the task points (executor).
+      {
+        std::vector<const Eigen::VectorXd*> pts(n_chunk);
+        std::vector<const std::vector<int>*> warm(n_chunk);
+        for (std::size_t i = 0; i < n_chunk; ++i) {
+          const Task& t = tasks[task_begin + i];
+          pts[i] = &t.s;
+          // Retries past the first solve cold: the warm start may steer the dual
+          // active set into a degenerate (lower-dimensional) basis.
+          warm[i] = t.parent >= 0 && t.attempt < 2 ? &regions[t.parent].W : nullptr;
         }
+        executor.SolveQps(pts, warm, &qpOut, &qpW);
       }
-      if (t.parent >= 0 && qpW[i] == regions[t.parent].W) {
-        make_retry(t, &next);  // the step did not leave the region
-        continue;
-      }
-      if (lowdim.count(key)) {
-        make_retry(t, &next);
-        continue;
-      }
-      if (!visited.insert(key).second) continue;
-      level_visited.push_back(key);
-      Job j;
-      j.task = static_cast<int>(i);
-      j.W = std::move(qpW[i]);
-      j.key = std::move(key);
-      jobs.push_back(std::move(j));
-    }
-    // Phase C: regions (executor), in chunks when a region budget could stop
-    // the level: a chunk holds what the budget still admits plus a margin
-    // for the jobs that give no region, so a budgeted run does not build a
-    // whole level it then discards. Chunk sizes follow from counts only, so
-    // the result does not depend on the thread count.
-    results.assign(jobs.size(), RegionResult());
-    std::size_t computed = 0;
-    const auto compute_chunk = [&]() {
-      std::size_t n = jobs.size() - computed;
-      const long left = o.max_regions - static_cast<long>(regions.size());
-      if (left >= 0 && static_cast<std::size_t>(left) < n / 2)
-        n = std::min(n, static_cast<std::size_t>(left) + static_cast<std::size_t>(left) / 4 + 64);
-      std::vector<const std::vector<int>*> ws(n);
-      std::vector<const Eigen::VectorXd*> pts(n);
-      for (std::size_t i = 0; i < n; ++i) {
-        ws[i] = &jobs[computed + i].W;
-        pts[i] = &tasks[jobs[computed + i].task].s;
-      }
-      std::vector<RegionResult> chunk;
-      executor.ComputeRegions(ws, pts, deadline, &chunk);
-      for (std::size_t i = 0; i < n; ++i) results[computed + i] = std::move(chunk[i]);
-      computed += n;
-    };
-    // Phase D: accept in order (serial).
-    std::size_t ji = 0;
-    for (; ji < jobs.size(); ++ji) {
-      if (ji == computed) compute_chunk();
-      Job& j = jobs[ji];
-      RegionResult& res = results[ji];
-      if (!res.done) break;
-      const Task& t = tasks[j.task];
-      if (!res.ok) {
-        if (j.natural) {
-          // No region for the natural set from here: unclaim it (not marked
-          // lower dimensional: a QP may still find the set where it is
-          // optimal, and the degenerate reduction from that point may work).
-          visited.erase(j.key);
+      // Phase B: claim new active sets (serial, in task order).
+      std::vector<Job> jobs;
+      for (std::size_t li = 0; li < n_chunk; ++li) {
+        const std::size_t i = task_begin + li;
+        const Task& t = tasks[i];
+        if (qpOut[li] == QpOutcome::kInfeasible) {
+          if (t.parent >= 0) ++sum.infeasible_steps;
           continue;
         }
-        if (lowdim.insert(j.key).second) level_lowdim.push_back(j.key);
-        ++sum.lower_dimensional;
-        make_retry(t, &next);
-        continue;
+        if (qpOut[li] == QpOutcome::kFailure) {
+          make_retry(t, &next);
+          continue;
+        }
+        Key key = MakeKey(qpW[li], S.m);
+        // The facet's natural neighbour: the parent's set with the entering
+        // row added (primal facet) or the leaving one removed (dual facet).
+        // Where the partition is degenerate, a facet can border several
+        // regions and the step point reaches only one of them; when the QP
+        // there returns another set, the natural one is built too (from the
+        // same point), so a region on the far side is not missed just because
+        // the step point lies in its neighbour.
+        std::vector<int> Wn;
+        if (t.parent >= 0 && NaturalNeighbourSet(regions[t.parent], t.step.row, &Wn) && Wn != qpW[li]) {
+          Key nk = MakeKey(Wn, S.m);
+          if (!lowdim.count(nk) && visited.insert(nk).second) {
+            level_visited.push_back(nk);
+            Job j;
+            j.task = static_cast<int>(i);
+            j.W = std::move(Wn);
+            j.key = std::move(nk);
+            j.natural = true;
+            jobs.push_back(std::move(j));
+          }
+        }
+        if (t.parent >= 0 && qpW[li] == regions[t.parent].W) {
+          make_retry(t, &next);  // the step did not leave the region
+          continue;
+        }
+        if (lowdim.count(key)) {
+          make_retry(t, &next);
+          continue;
+        }
+        if (!visited.insert(key).second) continue;
+        level_visited.push_back(key);
+        Job j;
+        j.task = static_cast<int>(i);
+        j.W = std::move(qpW[li]);
+        j.key = std::move(key);
+        jobs.push_back(std::move(j));
       }
-      if (j.natural) ++sum.natural_neighbours;
-      if (res.reduced) {
-        Key fk = MakeKey(res.final_W, S.m);
-        if (!visited.insert(fk).second) continue;
-        level_visited.push_back(std::move(fk));
+      // Phase C: regions (executor), in chunks when a region budget could stop
+      // the level: a chunk holds what the budget still admits plus a margin
+      // for the jobs that give no region, so a budgeted run does not build a
+      // whole level it then discards. Chunk sizes follow from counts only, so
+      // the result does not depend on the thread count.
+      results.assign(jobs.size(), RegionResult());
+      std::size_t computed = 0;
+      const auto compute_chunk = [&]() {
+        std::size_t n = jobs.size() - computed;
+        const long left = o.max_regions - static_cast<long>(regions.size());
+        if (left >= 0 && static_cast<std::size_t>(left) < n / 2)
+          n = std::min(n, static_cast<std::size_t>(left) + static_cast<std::size_t>(left) / 4 + 64);
+        std::vector<const std::vector<int>*> ws(n);
+        std::vector<const Eigen::VectorXd*> pts(n);
+        for (std::size_t i = 0; i < n; ++i) {
+          ws[i] = &jobs[computed + i].W;
+          pts[i] = &tasks[jobs[computed + i].task].s;
+        }
+        std::vector<RegionResult> chunk;
+        executor.ComputeRegions(ws, pts, deadline, &chunk);
+        for (std::size_t i = 0; i < n; ++i) results[computed + i] = std::move(chunk[i]);
+        computed += n;
+      };
+      // Phase D: accept in order (serial).
+      std::size_t ji = 0;
+      for (; ji < jobs.size(); ++ji) {
+        if (ji == computed) compute_chunk();
+        Job& j = jobs[ji];
+        RegionResult& res = results[ji];
+        if (!res.done) break;
+        const Task& t = tasks[j.task];
+        if (!res.ok) {
+          if (j.natural) {
+            // No region for the natural set from here: unclaim it (not marked
+            // lower dimensional: a QP may still find the set where it is
+            // optimal, and the degenerate reduction from that point may work).
+            visited.erase(j.key);
+            continue;
+          }
+          if (lowdim.insert(j.key).second) level_lowdim.push_back(j.key);
+          ++sum.lower_dimensional;
+          make_retry(t, &next);
+          continue;
+        }
+        if (j.natural) ++sum.natural_neighbours;
+        if (res.reduced) {
+          Key fk = MakeKey(res.final_W, S.m);
+          if (!visited.insert(fk).second) continue;
+          level_visited.push_back(std::move(fk));
+        }
+        if (static_cast<long>(regions.size()) >= o.max_regions) {
+          stopped = true;
+          reason = "max_regions";
+          break;
+        }
+        const std::size_t rb = RegionSBytes(res.region);
+        if (region_bytes + rb > o.max_memory_bytes) {
+          stopped = true;
+          reason = "max_memory";
+          break;
+        }
+        region_bytes += rb;
+        const int id = static_cast<int>(regions.size());
+        for (Step& sp : res.region.steps) {
+          Task nt;
+          nt.parent = id;
+          nt.s = sp.point + sp.eps * sp.normal;
+          nt.step = std::move(sp);
+          next.push_back(std::move(nt));
+        }
+        sum.facets += static_cast<long>(res.region.steps.size());
+        res.region.steps.clear();
+        res.region.steps.shrink_to_fit();
+        regions.push_back(std::move(res.region));
       }
-      if (static_cast<long>(regions.size()) >= o.max_regions) {
-        stopped = true;
-        reason = "max_regions";
-        break;
-      }
-      const std::size_t rb = RegionSBytes(res.region);
-      if (region_bytes + rb > o.max_memory_bytes) {
-        stopped = true;
-        reason = "max_memory";
-        break;
-      }
-      region_bytes += rb;
-      const int id = static_cast<int>(regions.size());
-      for (Step& sp : res.region.steps) {
-        Task nt;
-        nt.parent = id;
-        nt.s = sp.point + sp.eps * sp.normal;
-        nt.step = std::move(sp);
-        next.push_back(std::move(nt));
-      }
-      sum.facets += static_cast<long>(res.region.steps.size());
-      res.region.steps.clear();
-      res.region.steps.shrink_to_fit();
-      regions.push_back(std::move(res.region));
+      jobs_left = jobs.size() - ji;
+      if (jobs_left > 0 || (task_end < tasks.size() && elapsed() > o.max_seconds)) break;
     }
-    if (!stopped && ji < jobs.size()) {
+    if (!stopped && (jobs_left > 0 || task_end < tasks.size())) {
       stopped = true;
       reason = "max_seconds";
     }
@@ -877,7 +892,7 @@ MpqpSolution SolveMpqpWith(const MpqpProblem& problem, const MpqpOptions& option
                    eta < 0 ? "unknown (frontier-bound)" : (std::to_string(static_cast<long>(eta)) + "s").c_str());
     }
     if (stopped) {
-      sum.frontier_left = static_cast<long>(next.size() + (jobs.size() - ji));
+      sum.frontier_left = static_cast<long>(next.size() + jobs_left + (tasks.size() - task_end));
       if (checkpoint) {
         // Roll the state back to the start of this level (its tasks are still
         // in `tasks`), save it, then restore the partial level for the output.
