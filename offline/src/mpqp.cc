@@ -297,21 +297,30 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   const Eigen::MatrixXd GG = G * G.transpose();
   std::vector<char> marked(r, 0);
   std::vector<Eigen::VectorXd> fpoint(r);
-  for (int j = 0; j < r; ++j) {
-    double t1 = std::numeric_limits<double>::infinity(), t2 = t1;
+  // First and second exit times along the segment / ray x0 + t d, given
+  // gd_i = g_i'd, over the rows `use` admits (a division only for a row that
+  // beats the second best).
+  const auto first_two = [&](const double* gd, auto use, double* t1, double* t2) {
+    *t1 = std::numeric_limits<double>::infinity();
+    *t2 = *t1;
     int a1 = -1;
     for (int i = 0; i < r; ++i) {
-      const double gd = GG(i, j);
-      if (gd <= 1e-12) continue;
-      const double t = slack(i) / gd;
-      if (t < t1) {
-        t2 = t1;
-        t1 = t;
+      const double g = gd[i];
+      if (g <= 1e-12 || !(slack(i) < *t2 * g) || !use(i)) continue;
+      const double t = slack(i) / g;
+      if (t < *t1) {
+        *t2 = *t1;
+        *t1 = t;
         a1 = i;
-      } else if (t < t2) {
-        t2 = t;
+      } else if (t < *t2) {
+        *t2 = t;
       }
     }
+    return a1;
+  };
+  for (int j = 0; j < r; ++j) {
+    double t1, t2;
+    const int a1 = first_two(GG.col(j).data(), [](int) { return true; }, &t1, &t2);
     if (a1 >= 0 && !marked[a1] && t2 > t1 * (1 + 1e-7) + 1e-12) {
       marked[a1] = 1;
       ++ws.ray_facets;
@@ -329,7 +338,7 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   // Each LP starts at the centre (a warm start from the previous LP's optimal
   // vertex was measured: at most 5 % faster, and it changes which facets
   // are found where, with more unresolved steps).
-  Eigen::VectorXd x(p), c(p), dir(p);
+  Eigen::VectorXd x(p), c(p), dir(p), gdir(r);
   Eigen::MatrixXd& Gf = ws.Gf;
   Eigen::VectorXd& hf = ws.hf;
   if (Gf.rows() < r || Gf.cols() != p) Gf.resize(r, p);
@@ -409,21 +418,9 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
       if (st != ActiveSetLpStatus::kReached) break;
       // Shoot from the centre towards x (x is past row j, inside F).
       dir = x - xc;
-      double t1 = std::numeric_limits<double>::infinity(), t2 = t1;
-      int a1 = -1;
-      for (int i = 0; i < r; ++i) {
-        if (!en[i] && i != j) continue;
-        const double gd = G.row(i).dot(dir);
-        if (gd <= 1e-12) continue;
-        const double t = slack(i) / gd;
-        if (t < t1) {
-          t2 = t1;
-          t1 = t;
-          a1 = i;
-        } else if (t < t2) {
-          t2 = t;
-        }
-      }
+      gdir.noalias() = G * dir;
+      double t1, t2;
+      const int a1 = first_two(gdir.data(), [&](int i) { return en[i] || i == j; }, &t1, &t2);
       if (a1 < 0 || !(t2 > t1 * (1 + 1e-7) + 1e-12) || !(t1 < 1.0) || inF[a1]) break;
       fpoint[a1] = xc + t1 * dir;
       ++ws.ray_facets;
@@ -462,11 +459,12 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     st.point = fpoint[j];
     st.normal = G.row(j).transpose();
     double room = std::numeric_limits<double>::infinity();
+    gdir.noalias() = G * st.point;
     for (int i = 0; i < r; ++i) {
       if (i == j || !en[i]) continue;
       const double dot = GG(i, j);
       if (dot <= 1e-12) continue;
-      room = std::min(room, std::max(h(i) - G.row(i).dot(st.point), 0.0) / dot);
+      room = std::min(room, std::max(h(i) - gdir(i), 0.0) / dot);
     }
     st.room = room;
     st.eps = std::min(o.step_size, 0.5 * room);

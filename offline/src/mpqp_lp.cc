@@ -68,6 +68,7 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
     U_.resize(d, d);
     R_.resize(d, d);
     uc_.resize(d);
+    cu_.resize(d);
     v_.resize(d);
     mu_.resize(d);
     p_.resize(d);
@@ -84,18 +85,23 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
   const double cnorm = c.norm();
   iterations_ = 0;
   int zero_steps = 0;
+  bool p_current = false;
   while (iterations_ < max_iterations) {
     ++iterations_;
     if (c.dot(x) >= stop_value) return ActiveSetLpStatus::kReached;
-    // p = c - Aw' mu = (I - U U') c,  R mu = U' c.
-    uc_.head(k_).noalias() = U_.leftCols(k_).transpose() * c;
-    p_ = c;
-    p_.noalias() -= U_.leftCols(k_) * uc_.head(k_);
+    // p = c - Aw' mu = (I - U U') c,  R mu = U' c (cu_ = U'c). A row added
+    // updates both by its new column of U; a removal recomputes them.
+    if (!p_current) {
+      cu_.head(k_).noalias() = U_.leftCols(k_).transpose() * c;
+      p_ = c;
+      p_.noalias() -= U_.leftCols(k_) * cu_.head(k_);
+      p_current = true;
+    }
     const double pnorm = p_.norm();
     if (pnorm <= 1e-11 * (1.0 + cnorm)) {
       // Stationary on the current face: c = Aw' mu. Drop a negative multiplier
       // (the most negative; Bland's smallest index after repeated zero steps).
-      mu_.head(k_) = R_.topLeftCorner(k_, k_).triangularView<Eigen::Upper>().solve(uc_.head(k_));
+      mu_.head(k_) = R_.topLeftCorner(k_, k_).triangularView<Eigen::Upper>().solve(cu_.head(k_));
       int drop = -1;
       double most = -1e-12 * (1.0 + cnorm);
       for (int i = 0; i < k_; ++i) {
@@ -110,22 +116,29 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
       }
       if (drop < 0) return ActiveSetLpStatus::kOptimal;
       RemoveRow(drop);
+      p_current = false;
       continue;
     }
     // Ratio test.
     auto gp = gp_.head(m);
     gp.noalias() = G * p_;
-    double best_t = std::numeric_limits<double>::infinity();
+    // min over rows of slack_i / gp_i, compared as slack_i * gp_best <
+    // slack_best * gp_i (both gp > 0): no division in the loop.
+    double best_s = 1.0, best_g = 0.0;  // slack / gp of the best row (+inf)
     int best = -1;
     const double thr = 1e-7 * pnorm;  // entering rows stay well independent
+    const double* gpd = gp.data();
+    const double* sd = slack_.data();
     for (int i = 0; i < m; ++i) {
-      if (!enabled[i] || gp(i) <= thr || in_work_[i]) continue;
-      const double t = slack_(i) / gp(i);
-      if (t < best_t) {
-        best_t = t;
+      const double g = gpd[i];
+      if (g <= thr || !enabled[i] || in_work_[i]) continue;
+      if (sd[i] * best_g < best_s * g) {
+        best_s = sd[i];
+        best_g = g;
         best = i;
       }
     }
+    const double best_t = best >= 0 ? best_s / best_g : std::numeric_limits<double>::infinity();
     if (best < 0) {
       // Unbounded ray: reach the stop value along it when it is finite.
       const double cp = c.dot(p_);
@@ -141,6 +154,8 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
     slack_(best) = 0.0;
     zero_steps = best_t <= 1e-14 ? zero_steps + 1 : 0;
     if (!AddRow(G, best)) return ActiveSetLpStatus::kIterationLimit;  // numerically dependent
+    cu_(k_ - 1) = U_.col(k_ - 1).dot(c);
+    p_.noalias() -= cu_(k_ - 1) * U_.col(k_ - 1);
   }
   return ActiveSetLpStatus::kIterationLimit;
 }

@@ -50,7 +50,7 @@ class ActiveSetLp {
   std::vector<char> in_work_;
   Eigen::VectorXd slack_;
   Eigen::MatrixXd U_, R_;  // d x d, d x d (leading k columns used)
-  Eigen::VectorXd gp_, p_, mu_, uc_, v_;
+  Eigen::VectorXd gp_, p_, mu_, uc_, cu_, v_;
   int k_ = 0;
   int iterations_ = 0;
 };
