@@ -294,7 +294,11 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   // Facets: rays from the centre along each normal mark the rows they leave
   // through (uniquely); LPs decide the rest, removing redundant rows in turn.
   const Eigen::VectorXd slack = h - G * xc;
-  const Eigen::MatrixXd GG = G * G.transpose();
+  // The rows' Gram matrix, in a workspace buffer that only grows (~100 KB
+  // at N = 20: allocating it per region showed in the profile).
+  if (ws.gram.rows() < r) ws.gram.resize(r + 16, r + 16);
+  auto GG = ws.gram.topLeftCorner(r, r);
+  GG.noalias() = G * G.transpose();
   std::vector<char> marked(r, 0);
   std::vector<Eigen::VectorXd> fpoint(r);
   // First and second exit times along the segment / ray x0 + t d, given
@@ -385,12 +389,21 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
       }
       // An optimal vertex of an earlier LP over the same F is optimal for c
       // too when c lies in the cone of its d rows (multipliers >= 0).
+      // R mu = U'c is solved from the last row up, computing each u_i'c
+      // only when needed, and abandoned at the first negative multiplier.
+      const double mu_tol = -1e-12 * (1.0 + c.norm());
+      const auto in_cone = [&](const Workspace::Vertex& vx) {
+        for (int i = p - 1; i >= 0; --i) {
+          double v = vx.U.col(i).dot(c);
+          for (int k = i + 1; k < p; ++k) v -= vx.R(i, k) * mu(k);
+          mu(i) = v / vx.R(i, i);
+          if (!(mu(i) >= mu_tol)) return false;
+        }
+        return true;
+      };
       int hit = -1;
-      for (std::size_t v = 0; v < ws.vertex_cache.size() && hit < 0; ++v) {
-        const auto& vx = ws.vertex_cache[v];
-        mu = vx.R.triangularView<Eigen::Upper>().solve(vx.U.transpose() * c);
-        if (mu.minCoeff() >= -1e-12 * (1.0 + c.norm())) hit = static_cast<int>(v);
-      }
+      for (std::size_t v = 0; v < ws.vertex_cache.size() && hit < 0; ++v)
+        if (in_cone(ws.vertex_cache[v])) hit = static_cast<int>(v);
       ActiveSetLpStatus st;
       if (hit >= 0) {
         x = ws.vertex_cache[hit].x;

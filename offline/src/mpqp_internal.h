@@ -66,6 +66,7 @@ struct Workspace {
   Eigen::MatrixXd Gext;
   Eigen::VectorXd hext;
   std::vector<char> en_ext;
+  Eigen::MatrixXd gram;  // ComputeRegion's row Gram matrix (top-left r x r)
   Eigen::MatrixXd Gf;  // Clarkson's facet rows (ComputeRegion)
   Eigen::VectorXd hf;
   std::vector<char> enf;
