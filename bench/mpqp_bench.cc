@@ -113,32 +113,34 @@ void BM_PaperN5(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperN5)->ArgsProduct({{1, 2, 3}, {1, 2}})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 
-// N = 10, 20: budgeted (range(2) seconds), grown from the trajectory.
-void BM_PaperBudget(benchmark::State& state) {
+// Paper case range(0), horizon range(1), grown from its trajectory, with
+// the budget in o.
+void RunPaperSeeded(benchmark::State& state, MpqpOptions o, bool coverage) {
   const PaperProblem& pp = Paper(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  o.seeds = pp.box.trajectory;
+  MpqpSolution sol;
+  for (auto _ : state) sol = SolveMpqp(pp.problem, o);
+  Report(state, sol);
+  if (coverage) state.counters["coverage"] = Coverage(pp.problem, sol, pp.box.trajectory);
+}
+
+// N = 10, 20: budgeted (range(2) seconds, 2 threads).
+void BM_PaperBudget(benchmark::State& state) {
   MpqpOptions o;
   o.threads = 2;
   o.max_seconds = static_cast<double>(state.range(2));
-  o.seeds = pp.box.trajectory;
-  MpqpSolution sol;
-  for (auto _ : state) sol = SolveMpqp(pp.problem, o);
-  Report(state, sol);
-  state.counters["coverage"] = Coverage(pp.problem, sol, pp.box.trajectory);
+  RunPaperSeeded(state, o, true);
 }
 BENCHMARK(BM_PaperBudget)->ArgsProduct({{1, 2, 3}, {10, 20}, {30, 120}})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 
-// Region budget (range(2) regions, range(3) threads), grown from the
-// trajectory: deterministic counts, so rates compare across builds and
-// thread counts (a time budget cuts the last level at a random point).
+// Region budget (range(2) regions, range(3) threads): deterministic counts,
+// so rates compare across builds and thread counts (a time budget cuts the
+// last level at a random point).
 void BM_PaperRegions(benchmark::State& state) {
-  const PaperProblem& pp = Paper(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
   MpqpOptions o;
   o.threads = static_cast<int>(state.range(3));
   o.max_regions = state.range(2);
-  o.seeds = pp.box.trajectory;
-  MpqpSolution sol;
-  for (auto _ : state) sol = SolveMpqp(pp.problem, o);
-  Report(state, sol);
+  RunPaperSeeded(state, o, false);
 }
 BENCHMARK(BM_PaperRegions)
     ->ArgsProduct({{1, 2, 3}, {10, 20}, {20000}, {1, 2}})

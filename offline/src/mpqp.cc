@@ -299,74 +299,119 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   if (ws.gram.rows() < r) ws.gram.resize(r + 16, r + 16);
   auto GG = ws.gram.topLeftCorner(r, r);
   GG.noalias() = G * G.transpose();
-  std::vector<char> marked(r, 0);
   std::vector<Eigen::VectorXd> fpoint(r);
-  // First and second exit times along the segment / ray x0 + t d, given
-  // gd_i = g_i'd, over the rows `use` admits (a division only for a row that
-  // beats the second best).
-  const auto first_two = [&](const double* gd, auto use, double* t1, double* t2) {
+  // The row first hit along x0 + t d (t > 0), given gd_i = g_i'd, over the
+  // rows `use` admits, when it is hit uniquely (-1 on a tie or no hit); *t1
+  // its exit time. A division only for a row that beats the second best.
+  const auto first_hit = [&](const double* gd, auto use, double* t1) {
     *t1 = std::numeric_limits<double>::infinity();
-    *t2 = *t1;
+    double t2 = *t1;
     int a1 = -1;
     for (int i = 0; i < r; ++i) {
       const double g = gd[i];
-      if (g <= 1e-12 || !(slack(i) < *t2 * g) || !use(i)) continue;
+      if (g <= 1e-12 || !(slack(i) < t2 * g) || !use(i)) continue;
       const double t = slack(i) / g;
       if (t < *t1) {
-        *t2 = *t1;
+        t2 = *t1;
         *t1 = t;
         a1 = i;
-      } else if (t < *t2) {
-        *t2 = t;
+      } else if (t < t2) {
+        t2 = t;
       }
     }
-    return a1;
+    return t2 > *t1 * (1 + 1e-7) + 1e-12 ? a1 : -1;
   };
+  // inF: the facets known so far (the set F below); first those a ray hits.
+  std::vector<char> inF(r, 0);
   for (int j = 0; j < r; ++j) {
-    double t1, t2;
-    const int a1 = first_two(GG.col(j).data(), [](int) { return true; }, &t1, &t2);
-    if (a1 >= 0 && !marked[a1] && t2 > t1 * (1 + 1e-7) + 1e-12) {
-      marked[a1] = 1;
+    double t1;
+    const int a1 = first_hit(GG.col(j).data(), [](int) { return true; }, &t1);
+    if (a1 >= 0 && !inF[a1]) {
+      inF[a1] = 1;
       ++ws.ray_facets;
       fpoint[a1] = xc + t1 * G.row(j).transpose();
     }
   }
-  // Redundancy by Clarkson's method: row j is first tested by an LP over the
-  // facets known so far (F, a subset of the rows, so its optimum bounds the
-  // full LP's from above): max g_j's over F <= h_j + tol proves j redundant.
-  // Otherwise the LP stops at a point x of F's polytope past row j; the
-  // segment from the centre to x leaves the region through its first row
-  // (uniquely hit: a facet, with a point in its relative interior). If that
-  // is j, j is a facet; otherwise the row hit joins F and j is tested again.
-  // Only a tie or an unfinished LP falls back to the LP over all rows.
-  // Each LP starts at the centre (a warm start from the previous LP's optimal
-  // vertex was measured: at most 5 % faster, and it changes which facets
-  // are found where, with more unresolved steps).
+  // Redundancy by Clarkson's method: row j is first tested by an LP over F
+  // (a subset of the rows, so its optimum bounds the full LP's from above):
+  // max g_j's over F <= h_j + tol proves j redundant. Otherwise the LP stops
+  // at a point x of F's polytope past row j; the segment from the centre to
+  // x leaves the region through the row it hits first (uniquely: a facet,
+  // with a point in its relative interior). If that is j, j is a facet;
+  // otherwise the row hit joins F and j is tested again. An optimal vertex
+  // of an earlier LP over the same F answers in place of an LP when it is
+  // optimal for g_j too (VertexCache). Each LP starts at the centre (a warm
+  // start from the previous LP's optimal vertex was measured: at most 5 %
+  // faster, and it changes which facets are found where, with more
+  // unresolved steps).
   Eigen::VectorXd x(p), c(p), dir(p), gdir(r);
   Eigen::MatrixXd& Gf = ws.Gf;
   Eigen::VectorXd& hf = ws.hf;
   if (Gf.rows() < r || Gf.cols() != p) Gf.resize(r, p);
   if (hf.size() < r) hf.resize(r);
   int nF = 0;
-  std::vector<char> inF(r, 0);
-  const auto add_to_F = [&](int i) {
+  const auto append_to_F = [&](int i) {
     Gf.row(nF) = G.row(i);
     hf(nF) = h(i);
-    inF[i] = 1;
     ++nF;
   };
   for (int j = 0; j < r; ++j)
-    if (marked[j]) add_to_F(j);
+    if (inF[j]) append_to_F(j);
+  const auto add_to_F = [&](int i) {
+    inF[i] = 1;
+    append_to_F(i);
+    ws.vertices.Clear();  // F's polytope changed
+  };
+  ws.vertices.Clear();
   ws.enf.assign(r, 1);
-  int cache_nF = -1;
-  Eigen::VectorXd mu(p);
-  const auto full_lp = [&](int j) {
+  const double stop_tol = o.redundancy_tolerance;
+  // Decides row j (en[j] = 0 while it is tested) by the tests above; false
+  // when a tie or an unfinished LP leaves it to the LP over all rows.
+  const auto clarkson = [&](int j) {
+    for (int round = 0; round <= r; ++round) {
+      ActiveSetLpStatus st;
+      if (const Eigen::VectorXd* v = ws.vertices.Find(c)) {
+        x = *v;
+        st = c.dot(x) >= h(j) + stop_tol ? ActiveSetLpStatus::kReached : ActiveSetLpStatus::kOptimal;
+      } else {
+        x = xc;
+        ++ws.lp_solves;
+        st = ws.lp.Maximize(Gf.topRows(nF), hf.head(nF), ws.enf, c, x, h(j) + stop_tol);
+        if (st == ActiveSetLpStatus::kOptimal) ws.vertices.Add(ws.lp, x);
+      }
+      if (st == ActiveSetLpStatus::kOptimal) {  // redundant over F, so over all rows
+        ++ws.lp_redundant;
+        return true;
+      }
+      if (st != ActiveSetLpStatus::kReached) return false;
+      // Shoot from the centre towards x (x is past row j, inside F).
+      dir = x - xc;
+      gdir.noalias() = G * dir;
+      double t1;
+      const int a1 = first_hit(gdir.data(), [&](int i) { return en[i] || i == j; }, &t1);
+      if (a1 < 0 || !(t1 < 1.0) || inF[a1]) return false;
+      fpoint[a1] = xc + t1 * dir;
+      ++ws.ray_facets;
+      add_to_F(a1);  // a facet: not tested again
+      if (a1 == j) {
+        en[j] = 1;
+        return true;
+      }
+    }
+    return false;
+  };
+  for (int j = 0; j < r; ++j) {
+    if (inF[j]) continue;
+    en[j] = 0;
+    c = G.row(j).transpose();
+    if (clarkson(j)) continue;
+    // The LP over all rows (redundant rows found so far disabled).
     x = xc;
     ++ws.lp_solves;
-    const ActiveSetLpStatus st = ws.lp.Maximize(G, h, en, c, x, h(j) + o.redundancy_tolerance);
+    const ActiveSetLpStatus st = ws.lp.Maximize(G, h, en, c, x, h(j) + stop_tol);
     if (st == ActiveSetLpStatus::kOptimal) {  // redundant: stays disabled
       ++ws.lp_redundant;
-      return;
+      continue;
     }
     en[j] = 1;
     if (st == ActiveSetLpStatus::kReached) {
@@ -376,80 +421,7 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     } else {
       fpoint[j] = Eigen::VectorXd();  // unknown: kept, no step
     }
-  };
-  for (int j = 0; j < r; ++j) {
-    if (marked[j]) continue;
-    en[j] = 0;
-    c = G.row(j).transpose();
-    bool decided = false;
-    for (int round = 0; round <= r && !decided; ++round) {
-      if (cache_nF != nF) {
-        ws.vertex_cache.clear();
-        cache_nF = nF;
-      }
-      // An optimal vertex of an earlier LP over the same F is optimal for c
-      // too when c lies in the cone of its d rows (multipliers >= 0).
-      // R mu = U'c is solved from the last row up, computing each u_i'c
-      // only when needed, and abandoned at the first negative multiplier.
-      const double mu_tol = -1e-12 * (1.0 + c.norm());
-      const auto in_cone = [&](const Workspace::Vertex& vx) {
-        for (int i = p - 1; i >= 0; --i) {
-          double v = vx.U.col(i).dot(c);
-          for (int k = i + 1; k < p; ++k) v -= vx.R(i, k) * mu(k);
-          mu(i) = v / vx.R(i, i);
-          if (!(mu(i) >= mu_tol)) return false;
-        }
-        return true;
-      };
-      int hit = -1;
-      for (std::size_t v = 0; v < ws.vertex_cache.size() && hit < 0; ++v)
-        if (in_cone(ws.vertex_cache[v])) hit = static_cast<int>(v);
-      ActiveSetLpStatus st;
-      if (hit >= 0) {
-        x = ws.vertex_cache[hit].x;
-        st = c.dot(x) >= h(j) + o.redundancy_tolerance ? ActiveSetLpStatus::kReached
-                                                         : ActiveSetLpStatus::kOptimal;
-        if (hit > 0) std::swap(ws.vertex_cache[hit], ws.vertex_cache[0]);
-      } else {
-        x = xc;
-        ++ws.lp_solves;
-        st = ws.lp.Maximize(Gf.topRows(nF), hf.head(nF), ws.enf, c, x, h(j) + o.redundancy_tolerance);
-        if (st == ActiveSetLpStatus::kOptimal && ws.lp.working_size() == p) {
-          if (ws.vertex_cache.size() < kVertexCache) ws.vertex_cache.emplace_back();
-          std::rotate(ws.vertex_cache.rbegin(), ws.vertex_cache.rbegin() + 1, ws.vertex_cache.rend());
-          auto& vx = ws.vertex_cache[0];
-          vx.x = x;
-          vx.U = ws.lp.factor_u();
-          vx.R = ws.lp.factor_r();
-        }
-      }
-      if (st == ActiveSetLpStatus::kOptimal) {  // redundant over F, so over all rows
-        ++ws.lp_redundant;
-        decided = true;
-        break;
-      }
-      if (st != ActiveSetLpStatus::kReached) break;
-      // Shoot from the centre towards x (x is past row j, inside F).
-      dir = x - xc;
-      gdir.noalias() = G * dir;
-      double t1, t2;
-      const int a1 = first_two(gdir.data(), [&](int i) { return en[i] || i == j; }, &t1, &t2);
-      if (a1 < 0 || !(t2 > t1 * (1 + 1e-7) + 1e-12) || !(t1 < 1.0) || inF[a1]) break;
-      fpoint[a1] = xc + t1 * dir;
-      ++ws.ray_facets;
-      if (a1 == j) {  // j is a facet
-        en[j] = 1;
-        add_to_F(j);
-        decided = true;
-        break;
-      }
-      marked[a1] = 1;  // a facet: not tested again
-      add_to_F(a1);
-    }
-    if (!decided) {
-      full_lp(j);
-      if (en[j] && !inF[j]) add_to_F(j);
-    }
+    add_to_F(j);
   }
   // Assemble.
   int nf = 0;

@@ -56,8 +56,6 @@ struct LpInstance {
   Eigen::VectorXd h, start;
 };
 
-inline constexpr std::size_t kVertexCache = 8;
-
 struct Workspace {
   std::vector<LpInstance>* lp_record = nullptr;  // when set, ComputeRegion appends its LPs
   online::ActiveSetQp qp;
@@ -70,11 +68,7 @@ struct Workspace {
   Eigen::MatrixXd Gf;  // Clarkson's facet rows (ComputeRegion)
   Eigen::VectorXd hf;
   std::vector<char> enf;
-  struct Vertex {  // an optimal vertex of an LP over F and its rows' factor U R
-    Eigen::VectorXd x;
-    Eigen::MatrixXd U, R;
-  };
-  std::vector<Vertex> vertex_cache;  // most recently used first
+  VertexCache vertices;  // optimal vertices of the LPs over F
   long qp_solves = 0, lp_solves = 0, lp_redundant = 0, ray_facets = 0;
 };
 // Sets up the QP of ws for S (throws std::invalid_argument on failure).

@@ -160,6 +160,39 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
   return ActiveSetLpStatus::kIterationLimit;
 }
 
+void VertexCache::Add(const ActiveSetLp& lp, const Eigen::VectorXd& x) {
+  if (lp.k_ != x.size()) return;  // not a vertex
+  if (v_.size() < kSize) v_.emplace_back();
+  std::rotate(v_.rbegin(), v_.rbegin() + 1, v_.rend());
+  v_[0].x = x;
+  v_[0].U = lp.U_;
+  v_[0].R = lp.R_;
+}
+
+// R mu = U'c from the last row up, each u_i'c computed only when needed,
+// abandoned at the first negative multiplier.
+bool VertexCache::InCone(const Vertex& v, const Eigen::VectorXd& c, double tol) {
+  const int d = static_cast<int>(c.size());
+  mu_.resize(d);
+  for (int i = d - 1; i >= 0; --i) {
+    double s = v.U.col(i).dot(c);
+    for (int k = i + 1; k < d; ++k) s -= v.R(i, k) * mu_(k);
+    mu_(i) = s / v.R(i, i);
+    if (!(mu_(i) >= tol)) return false;
+  }
+  return true;
+}
+
+const Eigen::VectorXd* VertexCache::Find(const Eigen::VectorXd& c) {
+  const double tol = -1e-12 * (1.0 + c.norm());
+  for (std::size_t i = 0; i < v_.size(); ++i) {
+    if (!InCone(v_[i], c, tol)) continue;
+    if (i > 0) std::swap(v_[i], v_[0]);
+    return &v_[0].x;
+  }
+  return nullptr;
+}
+
 double ChebyshevBall(ActiveSetLp& lp, const Eigen::MatrixXd& G, const Eigen::VectorXd& h,
                      const std::vector<char>& enabled, const Eigen::VectorXd& x0, double r_cap,
                      Eigen::VectorXd* center, Eigen::MatrixXd* Gext, Eigen::VectorXd* hext,

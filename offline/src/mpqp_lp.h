@@ -34,15 +34,9 @@ class ActiveSetLp {
   int iterations() const { return iterations_; }
   /// Working rows at return (for warm starts).
   const std::vector<int>& working_rows() const { return work_; }
-  /// The working rows' factor Aw' = U R at return (leading k x k of R used):
-  /// with k = d at an optimal vertex, c' = U R mu gives the multipliers of
-  /// any other objective c' at that vertex (mu >= 0: the vertex is optimal
-  /// for c' too).
-  int working_size() const { return k_; }
-  const Eigen::MatrixXd& factor_u() const { return U_; }
-  const Eigen::MatrixXd& factor_r() const { return R_; }
 
  private:
+  friend class VertexCache;  // reads the factor U R of an optimal vertex
   bool AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row);
   void RemoveRow(int pos);
 
@@ -50,9 +44,35 @@ class ActiveSetLp {
   std::vector<char> in_work_;
   Eigen::VectorXd slack_;
   Eigen::MatrixXd U_, R_;  // d x d, d x d (leading k columns used)
-  Eigen::VectorXd gp_, p_, mu_, uc_, cu_, v_;
+  Eigen::VectorXd gp_, p_, mu_;
+  Eigen::VectorXd uc_, cu_, v_;  // AddRow's U'v; U'c; AddRow's new column
   int k_ = 0;
   int iterations_ = 0;
+};
+
+// Optimal vertices of earlier LPs over one set of rows, most recently used
+// first (at most kSize). A vertex v whose d working rows are Aw' = U R is
+// optimal for another objective c too when R mu = U'c gives mu >= 0 (the
+// LP's own optimality tolerance): then max c'x = c'v, with no LP. Clear()
+// whenever the rows change.
+class VertexCache {
+ public:
+  static constexpr std::size_t kSize = 8;
+  void Clear() { v_.clear(); }
+  /// Remembers lp's last point x when it is a vertex (d working rows) at
+  /// which lp stopped optimal.
+  void Add(const ActiveSetLp& lp, const Eigen::VectorXd& x);
+  /// A remembered vertex optimal for c (moved to the front), or null.
+  const Eigen::VectorXd* Find(const Eigen::VectorXd& c);
+
+ private:
+  struct Vertex {
+    Eigen::VectorXd x;
+    Eigen::MatrixXd U, R;
+  };
+  bool InCone(const Vertex& v, const Eigen::VectorXd& c, double tol);
+  std::vector<Vertex> v_;
+  Eigen::VectorXd mu_;
 };
 
 // Chebyshev ball of {x : g_i'x <= h_i} (rows assumed unit norm) restricted to
