@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <functional>
 #include <limits>
 #include <map>
@@ -213,6 +214,9 @@ class TreeBuilder {
         lb_(Eigen::Map<const Eigen::VectorXd>(t.domain_lb.data(), t.parameter_dim)),
         ub_(Eigen::Map<const Eigen::VectorXd>(t.domain_ub.data(), t.parameter_dim)) {
     for (int i = 0; i < Threads(o); ++i) lps_.push_back(std::make_unique<RegionLp>(lb_, ub_));
+    const int H = t.num_halfspaces();
+    halfspace_stamp_.assign(H, 0);
+    plane_of_h_.assign(H, -1);
   }
 
   void Build(regions::Table& out) {
@@ -352,15 +356,22 @@ class TreeBuilder {
     return d;
   }
 
-  Side QuickSide(const Member& m, int h, const double* a, double b) const {
-    const int r = m.region;
-    if (h >= 0) {  // a stored halfspace (axis-aligned cuts have h < 0)
-      for (int j = t_.region_begin[r]; j < t_.region_begin[r + 1]; ++j) {
-        const int s = t_.region_halfspace[j];
-        if (s == h) return {-1, true};
-        if (s == ~h) return {+1, true};
-      }
+  // The side of stored halfspace h (h < 0: an axis-aligned cut) on which
+  // it is a facet of region r (the first of r's rows on h), 0: not a facet.
+  int FacetSide(int r, int h) const {
+    if (h < 0) return 0;
+    for (int j = t_.region_begin[r]; j < t_.region_begin[r + 1]; ++j) {
+      const int s = t_.region_halfspace[j];
+      if (s == h) return -1;
+      if (s == ~h) return +1;
     }
+    return 0;
+  }
+
+  // facet: FacetSide(R, the plane).
+  Side QuickSide(const Member& m, int facet, const double* a, double b) const {
+    const int r = m.region;
+    if (facet != 0) return {facet, true};
     double mx = 0, mn = 0;
     for (int i = 0; i < p_; ++i) {
       const double lo = a[i] * boxes_[r].lo(i), hi = a[i] * boxes_[r].hi(i);
@@ -370,14 +381,15 @@ class TreeBuilder {
     if (mx <= b + 1e-12) return {-1, true};
     if (mn >= b - 1e-12) return {+1, true};
     Side s;
-    auto see = [&](const Eigen::VectorXd& v) {
+    auto see = [&](const Eigen::VectorXd& v) {  // true once both sides are seen
       const double d = Value(a, b, v);
       if (d < -1e-9 && !s.left) s.left = &v;
       if (d > 1e-9 && !s.right) s.right = &v;
+      return s.left && s.right;
     };
-    see(m.point);
-    for (int v : m.vertices) see(boxes_[r].vertices[v]);
-    if (s.left && s.right) return s;  // certain: both
+    if (see(m.point)) return s;  // certain: both
+    for (int v : m.vertices)
+      if (see(boxes_[r].vertices[v])) return s;
     s.certain = false;
     s.side = s.right ? +1 : -1;
     return s;
@@ -449,17 +461,56 @@ class TreeBuilder {
     return true;
   }
 
-  // Sizes of the two children by the cheap tests alone (estimates taken
-  // as they are): the score of a candidate plane.
-  std::pair<std::size_t, std::size_t> QuickCounts(const std::vector<Member>& members,
-                                                  const Plane& plane) const {
-    std::size_t nl = 0, nr = 0;
-    for (const Member& m : members) {
-      const int side = QuickSide(m, plane.h, plane.a.data(), plane.b).side;
-      nl += side <= 0;
-      nr += side >= 0;
+  // Sizes of the two children of every plane by the cheap tests alone
+  // (estimates taken as they are): the planes' scores. Member-major, so a
+  // member's box and vertices are read once for all planes; in parallel
+  // over chunks of members when the cell is large (integer counts summed:
+  // the same result on any number of threads).
+  std::vector<std::pair<std::size_t, std::size_t>> QuickCounts(const std::vector<Member>& members,
+                                                               const std::vector<Plane>& planes) {
+    const int P = static_cast<int>(planes.size());
+    std::vector<double> A(static_cast<std::size_t>(P) * p_), b(P);
+    for (int i = 0; i < P; ++i) {
+      std::copy(planes[i].a.begin(), planes[i].a.end(), A.begin() + static_cast<std::ptrdiff_t>(i) * p_);
+      b[i] = planes[i].b;
+      if (planes[i].h >= 0) plane_of_h_[planes[i].h] = i;
     }
-    return {nl, nr};
+    const int chunk = 64;
+    const int chunks = static_cast<int>((members.size() + chunk - 1) / chunk);
+    const int workers = members.size() * planes.size() >= 200000 ? static_cast<int>(lps_.size()) : 1;
+    std::vector<std::vector<std::size_t>> nl(workers, std::vector<std::size_t>(P, 0)), nr = nl;
+    std::vector<std::vector<signed char>> facet(workers, std::vector<signed char>(P, 0));
+    internal::ParallelFor(workers, chunks, [&](int c, int tid) {
+      std::vector<signed char>& f = facet[tid];
+      const std::size_t end = std::min(members.size(), static_cast<std::size_t>(c + 1) * chunk);
+      for (std::size_t k = static_cast<std::size_t>(c) * chunk; k < end; ++k) {
+        const Member& m = members[k];
+        const int r = m.region;
+        // f[i] = FacetSide(r, plane i), from one pass over r's rows.
+        for (int j = t_.region_begin[r]; j < t_.region_begin[r + 1]; ++j) {
+          const int s = t_.region_halfspace[j], i = plane_of_h_[s >= 0 ? s : ~s];
+          if (i >= 0 && f[i] == 0) f[i] = static_cast<signed char>(s >= 0 ? -1 : +1);
+        }
+        for (int i = 0; i < P; ++i) {
+          const int side = QuickSide(m, f[i], &A[static_cast<std::size_t>(i) * p_], b[i]).side;
+          nl[tid][i] += side <= 0;
+          nr[tid][i] += side >= 0;
+        }
+        for (int j = t_.region_begin[r]; j < t_.region_begin[r + 1]; ++j) {
+          const int s = t_.region_halfspace[j], i = plane_of_h_[s >= 0 ? s : ~s];
+          if (i >= 0) f[i] = 0;
+        }
+      }
+    });
+    for (const Plane& pl : planes)
+      if (pl.h >= 0) plane_of_h_[pl.h] = -1;
+    std::vector<std::pair<std::size_t, std::size_t>> counts(P, {0, 0});
+    for (int w = 0; w < workers; ++w)
+      for (int i = 0; i < P; ++i) {
+        counts[i].first += nl[w][i];
+        counts[i].second += nr[w][i];
+      }
+    return counts;
   }
 
   // Classifies the members against a plane: the cheap tests, estimates
@@ -473,7 +524,7 @@ class TreeBuilder {
     std::vector<Side> side(members.size());
     std::vector<std::size_t> uncertain;
     for (std::size_t i = 0; i < members.size(); ++i) {
-      side[i] = QuickSide(members[i], plane.h, a, b);
+      side[i] = QuickSide(members[i], FacetSide(members[i].region, plane.h), a, b);
       if (!side[i].certain) uncertain.push_back(i);
     }
     // Estimates are confirmed by LP (in parallel); unconfirmed ones go to
@@ -510,14 +561,16 @@ class TreeBuilder {
   Split BestSplit(const std::vector<Member>& members) {
     // Candidate hyperplanes: facets of the node's regions, evenly sampled;
     // the best few by the cheap classification are re-scored exactly.
-    std::vector<int> cand;
+    std::vector<int> cand;  // the members' distinct facets, sorted
+    ++stamp_;
     for (const Member& m : members)
       for (int j = t_.region_begin[m.region]; j < t_.region_begin[m.region + 1]; ++j) {
-        const int s = t_.region_halfspace[j];
-        cand.push_back(s >= 0 ? s : ~s);
+        const int s = t_.region_halfspace[j], h = s >= 0 ? s : ~s;
+        if (halfspace_stamp_[h] == stamp_) continue;
+        halfspace_stamp_[h] = stamp_;
+        cand.push_back(h);
       }
     std::sort(cand.begin(), cand.end());
-    cand.erase(std::unique(cand.begin(), cand.end()), cand.end());
     const int K = std::min<int>(o_.candidate_hyperplanes, static_cast<int>(cand.size()));
     std::vector<Plane> planes;
     for (int i = 0; i < K; ++i) planes.push_back(StoredPlane(cand[(static_cast<long>(i) * cand.size()) / K]));
@@ -532,9 +585,10 @@ class TreeBuilder {
       pl.a[j] = 1.0;
       planes.push_back(pl);
     }
+    const std::vector<std::pair<std::size_t, std::size_t>> counts = QuickCounts(members, planes);
     std::vector<std::pair<std::size_t, int>> quick;
     for (std::size_t i = 0; i < planes.size(); ++i) {
-      const auto [nl, nr] = QuickCounts(members, planes[i]);
+      const auto [nl, nr] = counts[i];
       if (nl == members.size() || nr == members.size()) continue;  // no split
       quick.emplace_back(Score(nl, nr), static_cast<int>(i));
     }
@@ -583,6 +637,9 @@ class TreeBuilder {
   const int p_;
   const Eigen::VectorXd lb_, ub_;
   std::vector<std::unique_ptr<RegionLp>> lps_;  // one per worker thread
+  std::vector<int> halfspace_stamp_;              // BestSplit's distinct facets
+  std::vector<int> plane_of_h_;                   // QuickCounts: halfspace -> its plane (-1: none)
+  int stamp_ = 0;
   std::vector<Cut> cell_;                       // the current node's path
   long lp_solves_ = 0;
   std::vector<std::pair<int, int>> node_parent_;  // (parent node, side) per internal node
@@ -611,27 +668,49 @@ std::vector<Eigen::VectorXd> OrderForEarlyExit(const TableBuildOptions& o, regio
       th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
     points.push_back(th);
   }
+  // The counts below are integers, summed per thread and then over the
+  // threads: the same on any number of threads.
+  const int threads = Threads(o), n = static_cast<int>(points.size());
+  const int chunk = 256, chunks = (n + chunk - 1) / chunk;
+  auto for_points = [&](auto&& fn) {  // fn(point index, thread) over all points
+    internal::ParallelFor(threads, chunks, [&](int c, int tid) {
+      for (int k = c * chunk; k < std::min(n, (c + 1) * chunk); ++k) fn(k, tid);
+    });
+  };
+  std::vector<std::vector<double>> hit_count(threads, std::vector<double>(t.num_regions(), 0.0));
+  for_points([&](int k, int tid) {
+    const online::LocateResult loc = online::Locate(t, points[k].data());
+    if (loc.region >= 0) hit_count[tid][loc.region] += 1.0;
+  });
   std::vector<double> hits(t.num_regions(), 0.0);
-  for (const Eigen::VectorXd& x : points) {
-    const online::LocateResult loc = online::Locate(t, x.data());
-    if (loc.region >= 0) hits[loc.region] += 1.0;
-  }
+  for (const std::vector<double>& h : hit_count)
+    for (std::int32_t r = 0; r < t.num_regions(); ++r) hits[r] += h[r];
   for (int l = 0; l < t.num_leaves(); ++l)
     std::stable_sort(t.leaf_region.begin() + t.leaf_begin[l], t.leaf_region.begin() + t.leaf_begin[l + 1],
                      [&](int a, int b) { return hits[a] > hits[b]; });
 
-  std::vector<double> rejections(t.region_halfspace.size(), 0.0);
-  for (const Eigen::VectorXd& x : points) {
-    const online::LocateResult loc = online::Locate(t, x.data());
-    if (loc.leaf < 0) continue;  // outside the domain
-    for (std::int32_t c = t.leaf_begin[loc.leaf]; c < t.leaf_begin[loc.leaf + 1]; ++c) {
+  std::vector<std::vector<double>> reject_count(threads, std::vector<double>(t.region_halfspace.size(), 0.0));
+  // online::Locate's membership pass with every row of a wrong candidate
+  // tested: the candidates before the hit (all on a miss) count their
+  // violated rows; the first candidate with none is the hit.
+  for_points([&](int k, int tid) {
+    const double* x = points[k].data();
+    const std::int32_t leaf = online::LocateLeaf(t, x);
+    if (leaf < 0) return;  // outside the domain
+    for (std::int32_t c = t.leaf_begin[leaf]; c < t.leaf_begin[leaf + 1]; ++c) {
       const std::int32_t r = t.leaf_region[c];
-      if (r == loc.region) break;
+      bool inside = true;
       for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1]; ++j)
-        if (online::SignedViolation(t, t.region_halfspace[j], x.data()) > t.membership_tolerance)
-          rejections[j] += 1.0;
+        if (online::SignedViolation(t, t.region_halfspace[j], x) > t.membership_tolerance) {
+          reject_count[tid][j] += 1.0;
+          inside = false;
+        }
+      if (inside) break;
     }
-  }
+  });
+  std::vector<double> rejections(t.region_halfspace.size(), 0.0);
+  for (const std::vector<double>& c : reject_count)
+    for (std::size_t j = 0; j < rejections.size(); ++j) rejections[j] += c[j];
   std::vector<std::pair<double, std::int32_t>> entries;
   for (std::int32_t r = 0; r < t.num_regions(); ++r) {
     const std::int32_t b = t.region_begin[r], e = t.region_begin[r + 1];
@@ -661,30 +740,64 @@ std::vector<Eigen::VectorXd> OrderForEarlyExit(const TableBuildOptions& o, regio
 // region points alone (a first attempt) cut the worst case but made the
 // mean work on uniform points worse than without lead rows; this mix does
 // both.
+// One leaf's samples and an entry's work arrays (one per thread).
 struct LeadScratch {
-  std::vector<std::vector<char>> violated;  // [row of r][sample]
-  std::vector<char> rejected;               // [sample]
+  std::vector<double> x;       // the samples, component-major: x[i * n + k]
+  std::vector<char> weight;    // [sample] a weight point
+  std::vector<double> v;       // [sample] one row's value
+  std::vector<std::uint64_t> violated;  // [row of r][word]: the samples the row rejects
+  std::vector<std::uint64_t> rejected;  // [word]: samples in r, or rejected by a lead row
+  std::vector<std::uint64_t> weights;   // [word]: the weight points
+  int n = 0, words = 0;
+
+  // Loads the leaf's samples (indices into points; below num_weight: weight points).
+  void Load(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& samples, int num_weight,
+            int p) {
+    n = static_cast<int>(samples.size());
+    words = (n + 63) / 64;
+    x.resize(static_cast<std::size_t>(p) * n);
+    weight.resize(n);
+    v.resize(n);
+    for (int k = 0; k < n; ++k) {
+      for (int i = 0; i < p; ++i) x[static_cast<std::size_t>(i) * n + k] = points[samples[k]](i);
+      weight[k] = samples[k] < num_weight;
+    }
+    weights.assign(words, 0);
+    for (int k = 0; k < n; ++k)
+      if (weight[k]) weights[k / 64] |= std::uint64_t{1} << (k % 64);
+  }
 };
 
-// The lead rows of region r among `samples` (indices into `points`; those
-// below num_weight are weight points), greedily (see ChooseLeadRows).
-std::vector<std::int32_t> GreedyLeadRows(const regions::Table& t, std::int32_t r,
-                                         const std::vector<Eigen::VectorXd>& points,
-                                         const std::vector<int>& samples, int num_weight,
-                                         LeadScratch* w) {
+// The lead rows of region r among the leaf's samples in w, greedily (see
+// ChooseLeadRows). A row's values a'theta_k are summed over the components
+// in index order for all samples at once, the arithmetic of
+// online::SignedViolation per sample.
+std::vector<std::int32_t> GreedyLeadRows(const regions::Table& t, std::int32_t r, LeadScratch* w) {
+  const int p = t.parameter_dim, n = w->n, W = w->words;
   const std::int32_t b = t.region_begin[r], e = t.region_begin[r + 1];
-  const std::size_t n = samples.size();
-  w->violated.assign(e - b, std::vector<char>(n, 0));
-  w->rejected.assign(n, 1);  // samples in r: nothing to reject
+  w->violated.assign(static_cast<std::size_t>(e - b) * W, 0);
+  w->rejected.assign(W, 0);
+  std::vector<std::uint64_t> outside(W, 0);  // samples some row of r rejects
+  double* v = w->v.data();
+  for (std::int32_t j = b; j < e; ++j) {
+    const std::int32_t s = t.region_halfspace[j], h = s >= 0 ? s : ~s;
+    const double* a = &t.halfspace_normal[static_cast<std::size_t>(h) * p];
+    const double off = t.halfspace_offset[h];
+    std::fill(v, v + n, 0.0);
+    for (int i = 0; i < p; ++i) {
+      const double ai = a[i];
+      const double* xi = &w->x[static_cast<std::size_t>(i) * n];
+      for (int k = 0; k < n; ++k) v[k] += ai * xi[k];
+    }
+    std::uint64_t* row = &w->violated[static_cast<std::size_t>(j - b) * W];
+    for (int k = 0; k < n; ++k)
+      if ((s >= 0 ? v[k] - off : off - v[k]) > t.membership_tolerance) row[k / 64] |= std::uint64_t{1} << (k % 64);
+    for (int q = 0; q < W; ++q) outside[q] |= row[q];
+  }
   bool weight_outside = false;
-  for (std::size_t k = 0; k < n; ++k) {
-    for (std::int32_t j = b; j < e; ++j)
-      if (online::SignedViolation(t, t.region_halfspace[j], points[samples[k]].data()) >
-          t.membership_tolerance) {
-        w->violated[j - b][k] = 1;
-        w->rejected[k] = 0;
-      }
-    weight_outside |= samples[k] < num_weight && !w->rejected[k];
+  for (int q = 0; q < W; ++q) {
+    w->rejected[q] = ~outside[q];  // samples in r: nothing to reject
+    weight_outside |= (outside[q] & w->weights[q]) != 0;
   }
   std::vector<std::int32_t> lead;
   while (static_cast<int>(lead.size()) < regions::kMaxLeadRows) {
@@ -694,14 +807,16 @@ std::vector<std::int32_t> GreedyLeadRows(const regions::Table& t, std::int32_t r
     int best = -1;
     long best_count = 0;
     for (std::int32_t j = b; j < e; ++j) {
+      const std::uint64_t* row = &w->violated[static_cast<std::size_t>(j - b) * W];
       long count = 0;
-      for (std::size_t k = 0; k < n; ++k)
-        count += w->violated[j - b][k] && !w->rejected[k] && (!weight_only || samples[k] < num_weight);
+      for (int q = 0; q < W; ++q)
+        count += __builtin_popcountll(row[q] & ~w->rejected[q] & (weight_only ? w->weights[q] : ~std::uint64_t{0}));
       if (count > best_count) best_count = count, best = j;  // first of ties: stored order
     }
     if (best < 0) break;
     lead.push_back(t.region_halfspace[best]);
-    for (std::size_t k = 0; k < n; ++k) w->rejected[k] |= w->violated[best - b][k];
+    const std::uint64_t* row = &w->violated[static_cast<std::size_t>(best - b) * W];
+    for (int q = 0; q < W; ++q) w->rejected[q] |= row[q];
   }
   return lead;
 }
@@ -723,10 +838,12 @@ void ChooseLeadRows(const TableBuildOptions& o, const std::vector<Eigen::VectorX
   // miss tests every candidate) and region points, half each when both
   // have enough, each pool evenly strided.
   std::vector<std::vector<int>> weight_in(t.num_leaves()), region_in(t.num_leaves()), in_leaf(t.num_leaves());
-  for (int k = 0; k < static_cast<int>(points.size()); ++k) {
-    const online::LocateResult loc = online::Locate(t, points[k].data());
-    if (loc.leaf >= 0) (k < num_weight ? weight_in : region_in)[loc.leaf].push_back(k);
-  }
+  std::vector<std::int32_t> leaf_of(points.size());  // in parallel, then listed in point order
+  internal::ParallelFor(Threads(o), static_cast<int>(points.size()), [&](int k, int) {
+    leaf_of[k] = online::LocateLeaf(t, points[k].data());
+  });
+  for (int k = 0; k < static_cast<int>(points.size()); ++k)
+    if (leaf_of[k] >= 0) (k < num_weight ? weight_in : region_in)[leaf_of[k]].push_back(k);
   auto take = [](const std::vector<int>& from, int n, std::vector<int>* to) {
     n = std::min<int>(n, static_cast<int>(from.size()));
     for (int i = 0; i < n; ++i) to->push_back(from[static_cast<std::size_t>(i) * from.size() / n]);
@@ -741,8 +858,10 @@ void ChooseLeadRows(const TableBuildOptions& o, const std::vector<Eigen::VectorX
   std::vector<std::vector<std::int32_t>> lead(t.leaf_region.size());
   std::vector<LeadScratch> scratch(Threads(o));
   internal::ParallelFor(Threads(o), t.num_leaves(), [&](int f, int tid) {
-    for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1] && !in_leaf[f].empty(); ++c)
-      lead[c] = GreedyLeadRows(t, t.leaf_region[c], points, in_leaf[f], num_weight, &scratch[tid]);
+    if (in_leaf[f].empty()) return;
+    scratch[tid].Load(points, in_leaf[f], num_weight, p);
+    for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c)
+      lead[c] = GreedyLeadRows(t, t.leaf_region[c], &scratch[tid]);
   });
   t.lead_begin.assign(1, 0);
   t.lead_halfspace.clear();

@@ -344,6 +344,11 @@ bool InDomain(const regions::Table& t, const double* theta) noexcept {
   return true;
 }
 
+std::int32_t LocateLeaf(const regions::Table& t, const double* theta) noexcept {
+  int nodes = 0;
+  return InDomain(t, theta) ? DescendTree(t, theta, &nodes) : -1;
+}
+
 LocateResult Locate(const regions::Table& t, const double* theta) noexcept {
   LocateResult res;
   if (!InDomain(t, theta)) return res;  // outside the domain nothing is stored

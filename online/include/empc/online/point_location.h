@@ -87,6 +87,10 @@ struct LocateResult {
 /// is a miss. Does not fill `nearest`.
 LocateResult Locate(const regions::Table& table, const double* theta) noexcept;
 
+/// The leaf Locate(table, theta) reaches (the tree alone, no candidate
+/// tested); -1 when theta is outside the domain.
+std::int32_t LocateLeaf(const regions::Table& table, const double* theta) noexcept;
+
 /// On a miss: the candidate of `leaf` with the smallest largest violation at
 /// theta (-1 for an invalid or empty leaf), the fallback QP's warm start.
 /// Adds the halfspaces it tested to *tests when tests is not null.
