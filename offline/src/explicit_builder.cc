@@ -49,6 +49,7 @@ regions::Table BuildScenarioTable(const Scenario& scenario, const ScenarioTableO
   TableBuildReport rep;
   rep.mpqp = sol.summary;
   TableBuildOptions to = o.table;
+  to.progress = to.progress || o.mpqp.progress;
   to.weight_points.insert(to.weight_points.end(), box.trajectory.begin(), box.trajectory.end());
   rep.table = FillTable(ToRegionInputs(sol.regions), mpc.g_source, sol.summary.complete, to, t);
   for (const Eigen::VectorXd& th : box.trajectory) {
@@ -92,6 +93,7 @@ regions::Table BuildMpqpTable(const MpqpProblem& problem, const MpqpOptions& opt
   t.domain_ub = ToStdVector(problem.theta_ub);
   TableBuildOptions to;
   to.full_optimiser = true;
+  to.progress = options.progress;
   TableBuildReport rep;
   rep.mpqp = sol.summary;
   rep.table = FillTable(ToRegionInputs(sol.regions), {}, sol.summary.complete, to, t);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <functional>
 #include <limits>
 #include <map>
@@ -256,8 +257,18 @@ class TreeBuilder {
       queue.push(&q);
     };
     push(std::move(all), -1, 0, 0);
+    const auto t0 = std::chrono::steady_clock::now();
+    double last_progress = 0;
     while (!queue.empty()) {
       Pending& q = *queue.top();
+      if (o_.progress) {
+        const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (el - last_progress > 2.0) {
+          last_progress = el;
+          std::fprintf(stderr, "table: tree nodes %d, leaf entries %zu of %zu, largest open cell %zu, elapsed %.1fs\n",
+                       out.num_nodes(), entries, budget, q.members.size(), el);
+        }
+      }
       queue.pop();
       Split best;
       if (q.members.size() > 1 && q.depth < o_.max_depth) {
@@ -999,16 +1010,20 @@ TableBuildSummary FillTable(const std::vector<RegionInput>& regions,
     });
   }
   s.box_seconds = since(t_box);
+  if (o.progress) std::fprintf(stderr, "table: bounding boxes of %zu regions in %.1fs\n", regions.size(), s.box_seconds);
   s.lp_solves = 2L * p * static_cast<long>(regions.size());
   const auto t_tree = std::chrono::steady_clock::now();
   TreeBuilder tree(t, regions, boxes, o);
   tree.Build(t);
   s.lp_solves += tree.lp_solves();
   s.tree_seconds = since(t_tree);
+  if (o.progress)
+    std::fprintf(stderr, "table: tree of %d nodes, depth %d, in %.1fs\n", t.num_nodes(), t.tree_depth, s.tree_seconds);
   const auto t_order = std::chrono::steady_clock::now();
   const std::vector<Eigen::VectorXd> weight_points = OrderForEarlyExit(o, t);
   ChooseLeadRows(o, weight_points, boxes, t);
   s.order_seconds = since(t_order);
+  if (o.progress) std::fprintf(stderr, "table: candidate order and lead rows in %.1fs\n", s.order_seconds);
 
   s.regions = t.num_regions();
   s.laws = t.num_laws();

@@ -49,6 +49,9 @@ struct TableBuildOptions {
   std::vector<Eigen::VectorXd> weight_points;
   int random_weight_points = 20000;
   double membership_tolerance = 1e-9;
+  /// Progress lines on stderr: each phase as it ends, and the tree's growth
+  /// (nodes, leaf entries of the budget) every few seconds.
+  bool progress = false;
   std::string Validate() const;
 };
 
