@@ -200,6 +200,21 @@ TEST(BuildJobs, SolverThreadsDoNotChangeTheTable) {
   EXPECT_EQ(one, two);
 }
 
+// Large enough that the tree's plane scores run on the worker threads
+// (a cell of 720 regions x ~300 planes; TreeBuilder::QuickCounts), as do
+// the order phase's lookups: the table is still the same.
+TEST(BuildJobs, TableBuilderThreadsDoNotChangeALargerTable) {
+  Job job = ExpandJobFile(R"({"name": "th", "scenario": "paper-case2", "grid": {"horizon": 3},
+                              "budget": {"max_regions": 720}})", "t", "").jobs[0];
+  job.options.table.threads = 1;
+  const std::string one = regions::SerializeTable(BuildJob(job));
+  job.options.table.threads = 2;
+  TableBuildReport rep;
+  const std::string two = regions::SerializeTable(BuildJob(job, &rep));
+  EXPECT_EQ(rep.mpqp.regions, 720);
+  EXPECT_EQ(one, two);
+}
+
 class BundleVerify : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {

@@ -42,6 +42,7 @@ void ExpectLocatesCells(int p, int cells, const std::set<int>& missing, unsigned
     }
     if (near) continue;
     const online::LocateResult loc = online::Locate(t, theta.data());
+    EXPECT_EQ(online::LocateLeaf(t, theta.data()), loc.leaf);  // the tree alone
     if (missing.count(cell)) {
       EXPECT_EQ(loc.region, -1);
       ++misses;
@@ -62,6 +63,7 @@ void ExpectLocatesCells(int p, int cells, const std::set<int>& missing, unsigned
   // A point outside the domain is never located.
   std::vector<double> outside(p, 1.5);
   EXPECT_EQ(online::Locate(t, outside.data()).region, -1);
+  EXPECT_EQ(online::LocateLeaf(t, outside.data()), -1);
   ::testing::Test::RecordProperty("tree_depth", t.tree_depth);
 }
 
