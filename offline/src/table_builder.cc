@@ -754,7 +754,6 @@ std::vector<Eigen::VectorXd> OrderForEarlyExit(const TableBuildOptions& o, regio
 // One leaf's samples and an entry's work arrays (one per thread).
 struct LeadScratch {
   std::vector<double> x;       // the samples, component-major: x[i * n + k]
-  std::vector<char> weight;    // [sample] a weight point
   std::vector<double> v;       // [sample] one row's value
   std::vector<std::uint64_t> violated;  // [row of r][word]: the samples the row rejects
   std::vector<std::uint64_t> rejected;  // [word]: samples in r, or rejected by a lead row
@@ -767,15 +766,12 @@ struct LeadScratch {
     n = static_cast<int>(samples.size());
     words = (n + 63) / 64;
     x.resize(static_cast<std::size_t>(p) * n);
-    weight.resize(n);
     v.resize(n);
+    weights.assign(words, 0);
     for (int k = 0; k < n; ++k) {
       for (int i = 0; i < p; ++i) x[static_cast<std::size_t>(i) * n + k] = points[samples[k]](i);
-      weight[k] = samples[k] < num_weight;
+      if (samples[k] < num_weight) weights[k / 64] |= std::uint64_t{1} << (k % 64);
     }
-    weights.assign(words, 0);
-    for (int k = 0; k < n; ++k)
-      if (weight[k]) weights[k / 64] |= std::uint64_t{1} << (k % 64);
   }
 };
 
