@@ -360,7 +360,7 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   const auto add_to_F = [&](int i) {
     inF[i] = 1;
     append_to_F(i);
-    ws.vertices.Clear();  // F's polytope changed
+    ws.vertices.Prune(G.row(i), h(i));  // F's polytope lost the part beyond row i
   };
   ws.vertices.Clear();
   ws.enf.assign(r, 1);

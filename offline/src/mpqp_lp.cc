@@ -183,6 +183,12 @@ bool VertexCache::InCone(const Vertex& v, const Eigen::VectorXd& c, double tol) 
   return true;
 }
 
+void VertexCache::Prune(const Eigen::Ref<const Eigen::RowVectorXd>& g, double h) {
+  const double tol = 1e-12 * (1.0 + std::abs(h));
+  v_.erase(std::remove_if(v_.begin(), v_.end(), [&](const Vertex& v) { return g.dot(v.x) > h + tol; }),
+           v_.end());
+}
+
 const Eigen::VectorXd* VertexCache::Find(const Eigen::VectorXd& c) {
   const double tol = -1e-12 * (1.0 + c.norm());
   for (std::size_t i = 0; i < v_.size(); ++i) {

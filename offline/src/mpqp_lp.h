@@ -59,6 +59,10 @@ class VertexCache {
  public:
   static constexpr std::size_t kSize = 8;
   void Clear() { v_.clear(); }
+  /// The rows gained g'x <= h: forgets the vertices beyond it. A vertex
+  /// that satisfies it stays a vertex, optimal for the same objectives
+  /// (its polytope only shrank around it).
+  void Prune(const Eigen::Ref<const Eigen::RowVectorXd>& g, double h);
   /// Remembers lp's last point x when it is a vertex (d working rows) at
   /// which lp stopped optimal.
   void Add(const ActiveSetLp& lp, const Eigen::VectorXd& x);
