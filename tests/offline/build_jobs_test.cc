@@ -206,6 +206,7 @@ TEST(BuildJobs, SolverThreadsDoNotChangeTheTable) {
 TEST(BuildJobs, TableBuilderThreadsDoNotChangeALargerTable) {
   Job job = ExpandJobFile(R"({"name": "th", "scenario": "paper-case2", "grid": {"horizon": 3},
                               "budget": {"max_regions": 720}})", "t", "").jobs[0];
+  job.options.table.random_weight_points = 2000;  // with the trajectory's: still > 16 chunks of 256
   job.options.table.threads = 1;
   const std::string one = regions::SerializeTable(BuildJob(job));
   job.options.table.threads = 2;
