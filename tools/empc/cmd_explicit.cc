@@ -108,10 +108,11 @@ int RunBuild(const Argv& argv) {
   if (a.Flag("json")) {
     std::cout << j.dump(2) << "\n";
   } else {
-    std::printf("%s: %ld regions (%s) in %.2f s, %d laws, tree depth %d, trajectory coverage %ld/%ld -> %s\n",
+    std::printf("%s: %ld regions (%s) in %.2f s, %d laws, tree depth %d (table built in %.2f s), "
+                "trajectory coverage %ld/%ld -> %s\n",
                 s.name.c_str(), rep.mpqp.regions, rep.mpqp.stop_reason.c_str(), rep.mpqp.seconds,
-                rep.table.laws, rep.table.depth, rep.trajectory_covered, rep.trajectory_points,
-                out.c_str());
+                rep.table.laws, rep.table.depth, rep.table.seconds, rep.trajectory_covered,
+                rep.trajectory_points, out.c_str());
   }
   return 0;
 }
