@@ -339,8 +339,8 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   // x leaves the region through the row it hits first (uniquely: a facet,
   // with a point in its relative interior). If that is j, j is a facet;
   // otherwise the row hit joins F and j is tested again. An optimal vertex
-  // of an earlier LP over the same F answers in place of an LP when it is
-  // optimal for g_j too (VertexCache). Each LP starts at the centre (a warm
+  // of an earlier LP over F (kept while it satisfies the rows F gained)
+  // answers in place of an LP when it is optimal for g_j too (VertexCache). Each LP starts at the centre (a warm
   // start from the previous LP's optimal vertex was measured: at most 5 %
   // faster, and it changes which facets are found where, with more
   // unresolved steps).

@@ -50,11 +50,11 @@ class ActiveSetLp {
   int iterations_ = 0;
 };
 
-// Optimal vertices of earlier LPs over one set of rows, most recently used
-// first (at most kSize). A vertex v whose d working rows are Aw' = U R is
-// optimal for another objective c too when R mu = U'c gives mu >= 0 (the
-// LP's own optimality tolerance): then max c'x = c'v, with no LP. Prune()
-// when a row is added, Clear() when the rows are replaced.
+// Optimal vertices of earlier LPs over a set of rows that only grows, most
+// recently used first (at most kSize). A vertex v whose d working rows are
+// Aw' = U R is optimal for another objective c too when R mu = U'c gives
+// mu >= 0 (the LP's own optimality tolerance): then max c'x = c'v, with no
+// LP. Prune() when a row is added, Clear() when the rows are replaced.
 class VertexCache {
  public:
   static constexpr std::size_t kSize = 8;

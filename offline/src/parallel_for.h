@@ -33,4 +33,24 @@ void ParallelFor(int threads, int count, Fn&& fn) {
   for (auto& th : pool) th.join();
 }
 
+// fn(i, tid) for i in [0, count), handed out `chunk` indices at a time (one
+// atomic step per chunk: for many cheap items).
+template <class Fn>
+void ParallelForChunks(int threads, int count, int chunk, Fn&& fn) {
+  const int chunks = (count + chunk - 1) / chunk;
+  ParallelFor(threads, chunks, [&](int c, int tid) {
+    for (int i = c * chunk; i < std::min(count, (c + 1) * chunk); ++i) fn(i, tid);
+  });
+}
+
+// The element-wise sum of per-thread arrays of equal size (counts kept per
+// thread and summed after: the same result on any number of threads).
+template <class T>
+std::vector<T> SumPerThread(const std::vector<std::vector<T>>& per_thread) {
+  std::vector<T> sum(per_thread.empty() ? 0 : per_thread[0].size(), T{});
+  for (const std::vector<T>& v : per_thread)
+    for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += v[i];
+  return sum;
+}
+
 }  // namespace empc::offline::internal

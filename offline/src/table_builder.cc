@@ -480,47 +480,36 @@ class TreeBuilder {
   std::vector<std::pair<std::size_t, std::size_t>> QuickCounts(const std::vector<Member>& members,
                                                                const std::vector<Plane>& planes) {
     const int P = static_cast<int>(planes.size());
-    std::vector<double> A(static_cast<std::size_t>(P) * p_), b(P);
-    for (int i = 0; i < P; ++i) {
-      std::copy(planes[i].a.begin(), planes[i].a.end(), A.begin() + static_cast<std::ptrdiff_t>(i) * p_);
-      b[i] = planes[i].b;
+    for (int i = 0; i < P; ++i)
       if (planes[i].h >= 0) plane_of_h_[planes[i].h] = i;
-    }
-    const int chunk = 64;
-    const int chunks = static_cast<int>((members.size() + chunk - 1) / chunk);
     const int workers = members.size() * planes.size() >= 200000 ? static_cast<int>(lps_.size()) : 1;
     std::vector<std::vector<std::size_t>> nl(workers, std::vector<std::size_t>(P, 0)), nr = nl;
     std::vector<std::vector<signed char>> facet(workers, std::vector<signed char>(P, 0));
-    internal::ParallelFor(workers, chunks, [&](int c, int tid) {
+    std::vector<std::vector<int>> touched(workers);
+    internal::ParallelForChunks(workers, static_cast<int>(members.size()), 64, [&](int k, int tid) {
+      const Member& m = members[k];
       std::vector<signed char>& f = facet[tid];
-      const std::size_t end = std::min(members.size(), static_cast<std::size_t>(c + 1) * chunk);
-      for (std::size_t k = static_cast<std::size_t>(c) * chunk; k < end; ++k) {
-        const Member& m = members[k];
-        const int r = m.region;
-        // f[i] = FacetSide(r, plane i), from one pass over r's rows.
-        for (int j = t_.region_begin[r]; j < t_.region_begin[r + 1]; ++j) {
-          const int s = t_.region_halfspace[j], i = plane_of_h_[s >= 0 ? s : ~s];
-          if (i >= 0 && f[i] == 0) f[i] = static_cast<signed char>(s >= 0 ? -1 : +1);
-        }
-        for (int i = 0; i < P; ++i) {
-          const int side = QuickSide(m, f[i], &A[static_cast<std::size_t>(i) * p_], b[i]).side;
-          nl[tid][i] += side <= 0;
-          nr[tid][i] += side >= 0;
-        }
-        for (int j = t_.region_begin[r]; j < t_.region_begin[r + 1]; ++j) {
-          const int s = t_.region_halfspace[j], i = plane_of_h_[s >= 0 ? s : ~s];
-          if (i >= 0) f[i] = 0;
+      // f[i] = FacetSide(m.region, plane i), from one pass over its rows.
+      for (int j = t_.region_begin[m.region]; j < t_.region_begin[m.region + 1]; ++j) {
+        const int s = t_.region_halfspace[j], i = plane_of_h_[s >= 0 ? s : ~s];
+        if (i >= 0 && f[i] == 0) {
+          f[i] = static_cast<signed char>(s >= 0 ? -1 : +1);
+          touched[tid].push_back(i);
         }
       }
+      for (int i = 0; i < P; ++i) {
+        const int side = QuickSide(m, f[i], planes[i].a.data(), planes[i].b).side;
+        nl[tid][i] += side <= 0;
+        nr[tid][i] += side >= 0;
+      }
+      for (int i : touched[tid]) f[i] = 0;
+      touched[tid].clear();
     });
     for (const Plane& pl : planes)
       if (pl.h >= 0) plane_of_h_[pl.h] = -1;
-    std::vector<std::pair<std::size_t, std::size_t>> counts(P, {0, 0});
-    for (int w = 0; w < workers; ++w)
-      for (int i = 0; i < P; ++i) {
-        counts[i].first += nl[w][i];
-        counts[i].second += nr[w][i];
-      }
+    const std::vector<std::size_t> left = internal::SumPerThread(nl), right = internal::SumPerThread(nr);
+    std::vector<std::pair<std::size_t, std::size_t>> counts(P);
+    for (int i = 0; i < P; ++i) counts[i] = {left[i], right[i]};
     return counts;
   }
 
@@ -679,23 +668,15 @@ std::vector<Eigen::VectorXd> OrderForEarlyExit(const TableBuildOptions& o, regio
       th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
     points.push_back(th);
   }
-  // The counts below are integers, summed per thread and then over the
-  // threads: the same on any number of threads.
+  // The counts below are integers, kept per thread and summed (the same on
+  // any number of threads).
   const int threads = Threads(o), n = static_cast<int>(points.size());
-  const int chunk = 256, chunks = (n + chunk - 1) / chunk;
-  auto for_points = [&](auto&& fn) {  // fn(point index, thread) over all points
-    internal::ParallelFor(threads, chunks, [&](int c, int tid) {
-      for (int k = c * chunk; k < std::min(n, (c + 1) * chunk); ++k) fn(k, tid);
-    });
-  };
   std::vector<std::vector<double>> hit_count(threads, std::vector<double>(t.num_regions(), 0.0));
-  for_points([&](int k, int tid) {
+  internal::ParallelForChunks(threads, n, 256, [&](int k, int tid) {
     const online::LocateResult loc = online::Locate(t, points[k].data());
     if (loc.region >= 0) hit_count[tid][loc.region] += 1.0;
   });
-  std::vector<double> hits(t.num_regions(), 0.0);
-  for (const std::vector<double>& h : hit_count)
-    for (std::int32_t r = 0; r < t.num_regions(); ++r) hits[r] += h[r];
+  const std::vector<double> hits = internal::SumPerThread(hit_count);
   for (int l = 0; l < t.num_leaves(); ++l)
     std::stable_sort(t.leaf_region.begin() + t.leaf_begin[l], t.leaf_region.begin() + t.leaf_begin[l + 1],
                      [&](int a, int b) { return hits[a] > hits[b]; });
@@ -704,7 +685,7 @@ std::vector<Eigen::VectorXd> OrderForEarlyExit(const TableBuildOptions& o, regio
   // online::Locate's membership pass with every row of a wrong candidate
   // tested: the candidates before the hit (all on a miss) count their
   // violated rows; the first candidate with none is the hit.
-  for_points([&](int k, int tid) {
+  internal::ParallelForChunks(threads, n, 256, [&](int k, int tid) {
     const double* x = points[k].data();
     const std::int32_t leaf = online::LocateLeaf(t, x);
     if (leaf < 0) return;  // outside the domain
@@ -719,9 +700,7 @@ std::vector<Eigen::VectorXd> OrderForEarlyExit(const TableBuildOptions& o, regio
       if (inside) break;
     }
   });
-  std::vector<double> rejections(t.region_halfspace.size(), 0.0);
-  for (const std::vector<double>& c : reject_count)
-    for (std::size_t j = 0; j < rejections.size(); ++j) rejections[j] += c[j];
+  const std::vector<double> rejections = internal::SumPerThread(reject_count);
   std::vector<std::pair<double, std::int32_t>> entries;
   for (std::int32_t r = 0; r < t.num_regions(); ++r) {
     const std::int32_t b = t.region_begin[r], e = t.region_begin[r + 1];
@@ -758,6 +737,7 @@ struct LeadScratch {
   std::vector<std::uint64_t> violated;  // [row of r][word]: the samples the row rejects
   std::vector<std::uint64_t> rejected;  // [word]: samples in r, or rejected by a lead row
   std::vector<std::uint64_t> weights;   // [word]: the weight points
+  std::vector<std::uint64_t> outside;   // [word]: samples some row of r rejects
   int n = 0, words = 0;
 
   // Loads the leaf's samples (indices into points; below num_weight: weight points).
@@ -784,7 +764,8 @@ std::vector<std::int32_t> GreedyLeadRows(const regions::Table& t, std::int32_t r
   const std::int32_t b = t.region_begin[r], e = t.region_begin[r + 1];
   w->violated.assign(static_cast<std::size_t>(e - b) * W, 0);
   w->rejected.assign(W, 0);
-  std::vector<std::uint64_t> outside(W, 0);  // samples some row of r rejects
+  w->outside.assign(W, 0);
+  std::uint64_t* outside = w->outside.data();
   double* v = w->v.data();
   for (std::int32_t j = b; j < e; ++j) {
     const std::int32_t s = t.region_halfspace[j], h = s >= 0 ? s : ~s;
@@ -846,7 +827,7 @@ void ChooseLeadRows(const TableBuildOptions& o, const std::vector<Eigen::VectorX
   // have enough, each pool evenly strided.
   std::vector<std::vector<int>> weight_in(t.num_leaves()), region_in(t.num_leaves()), in_leaf(t.num_leaves());
   std::vector<std::int32_t> leaf_of(points.size());  // in parallel, then listed in point order
-  internal::ParallelFor(Threads(o), static_cast<int>(points.size()), [&](int k, int) {
+  internal::ParallelForChunks(Threads(o), static_cast<int>(points.size()), 256, [&](int k, int) {
     leaf_of[k] = online::LocateLeaf(t, points[k].data());
   });
   for (int k = 0; k < static_cast<int>(points.size()); ++k)
