@@ -66,7 +66,20 @@ steps = d["controller_sequential_by_step"]
 assert sum(steps[k]["points"] for k in ["ball", "previous_region", "tree"]) == \
     d["controller_sequential_us"]["points"] == d["trajectory_points"], steps
 assert steps["ball"]["points"] == d["controller_sequential_ball_hits"], steps
+# Cold caches: every 10th trajectory sample (0, 10, ...), controller and QP
+# alike; the region changes among them are a subset.
+cold = d["controller_cold_caches"]
+n = (d["trajectory_points"] + 9) // 10
+assert cold["every"] == 10 and cold["controller_us"]["points"] == cold["online_us"]["points"] == n, cold
+assert cold["controller_tree_steps_us"]["points"] <= n, cold
+assert 0 < cold["controller_us"]["median"] <= cold["controller_us"]["max"], cold
 PY
+run 0 "$EMPC" bench --table "$W/c2.empc" --random 0 --repeat 1 --cold-every 0 --json
+py "$W/out" <<'PY'
+import json, sys
+assert json.load(open(sys.argv[1]))["controller_cold_caches"] == {}
+PY
+run 2 "$EMPC" bench --table "$W/c2.empc" --cold-every -1
 # Bad input: typed one-line errors.
 printf 'not a table' > "$W/foreign.empc"
 run 1 "$EMPC" inspect "$W/foreign.empc"

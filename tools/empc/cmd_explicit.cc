@@ -389,7 +389,7 @@ namespace {
 
 const char* kBenchHelp =
     "usage: empc bench --table TABLE [--points FILE] [--random K] [--seed S] [--repeat R]\n"
-    "                  [--plot FILE.png|svg] [--json]\n\n"
+    "                  [--cold-every C] [--plot FILE.png|svg] [--json]\n\n"
     "Times explicit lookup (tree + membership + law, on the packed regions the\n"
     "controller uses) against the online QP on the same parameter points: the\n"
     "closed-loop trajectory of the table's scenario (online control) and K\n"
@@ -407,13 +407,17 @@ const char* kBenchHelp =
     "(ExplicitController::Evaluate in closed-loop order: the previous\n"
     "sample's region first, the tree only if theta left it, and the law), the\n"
     "fastest of R passes per sample; its input must equal the tree lookup's\n"
-    "law within 1e-9 V (exit 1 otherwise).\n"
+    "law within 1e-9 V (exit 1 otherwise). With cold caches: every C-th\n"
+    "sample of the closed loop (--cold-every C, default 10; 0: none) is timed\n"
+    "once after a 64 MiB sweep has pushed the table, the locator and the QP\n"
+    "out of the caches (as when other work runs in the 20 ms between two\n"
+    "samples), for the controller and for the online QP alike.\n"
     "  --plot FILE   histogram and CDF of both times per point (gnuplot; .png or .svg)\n";
 
 }  // namespace
 
 int RunBench(const Argv& argv) {
-  Args a(argv, {"table", "points", "random", "seed", "repeat", "plot"}, {"json"});
+  Args a(argv, {"table", "points", "random", "seed", "repeat", "cold-every", "plot"}, {"json"});
   if (a.Has("help")) return std::fputs(kBenchHelp, stdout), 0;
   const std::string plot_file = a.String("plot", "");
   if (!plot_file.empty()) {
@@ -608,8 +612,6 @@ int RunBench(const Argv& argv) {
       }
     }
   }
-  const auto se = offline::ComputeStats(te), sq = offline::ComputeStats(tq),
-             sr = offline::ComputeStats(tr);
   // Hits and misses apart: a miss is the lookup proving that no stored
   // region holds theta (the whole leaf), and the fallback QP follows it.
   const auto stats_json = [](const std::vector<double>& v) {
@@ -617,6 +619,63 @@ int RunBench(const Argv& argv) {
     const auto st = offline::ComputeStats(v);
     return json{{"points", v.size()}, {"median", st.median}, {"p99", st.p99}, {"max", st.max}};
   };
+  // Cold caches: the closed loop once more, every C-th sample timed after a
+  // sweep of 64 MiB (twice the L3 of the machines here) has evicted the
+  // table, the locator and the QP, as when other work runs in the 20 ms
+  // between two samples; the online QP the same way, warm-started along the
+  // same samples. (The warm times above keep the fastest of R passes.)
+  const long cold_every = a.Integer("cold-every", 10, 0, 1000000);
+  std::vector<double> tc_cold, tc_cold_tree, tq_cold;
+  if (!trajectory.empty() && cold_every > 0) {
+    std::vector<unsigned char> sweep(std::size_t{64} << 20, 1);
+    unsigned swept = 0;
+    const auto evict = [&] {
+      for (std::size_t i = 0; i < sweep.size(); i += 64) swept += sweep[i];
+    };
+    online::ExplicitController ctrl;
+    std::string err;
+    if (!ctrl.Setup(t, {}, &err)) throw std::runtime_error("bench: controller setup: " + err);
+    ctrl.Reset(trajectory.front().sigma);
+    for (std::size_t k = 0; k < trajectory.size(); ++k) {
+      const offline::SimSample& smp = trajectory[k];
+      if (k % cold_every != 0) {
+        ctrl.Evaluate(smp.x, smp.sigma, smp.r);
+        continue;
+      }
+      evict();
+      const auto a0 = Clock::now();
+      ctrl.Evaluate(smp.x, smp.sigma, smp.r);
+      const auto a1 = Clock::now();
+      tc_cold.push_back(Us(a0, a1));
+      if (step_kind[k] == 2) tc_cold_tree.push_back(tc_cold.back());
+    }
+    online::ParametricQpSolver cold_qp;
+    SetupTableQp(t, true, cold_qp);
+    for (std::size_t k = 0; k < trajectory.size(); ++k) {
+      if (k % cold_every != 0) {
+        cold_qp.Solve(pts[k]);
+        continue;
+      }
+      evict();
+      const auto a0 = Clock::now();
+      cold_qp.Solve(pts[k]);
+      const auto a1 = Clock::now();
+      tq_cold.push_back(Us(a0, a1));
+    }
+    __asm__ volatile("" : : "r"(swept));  // (the sweep's reads are not optimised away)
+  }
+  json cold = json::object();
+  if (!tc_cold.empty()) {
+    const auto c = offline::ComputeStats(tc_cold), q = offline::ComputeStats(tq_cold);
+    cold = {{"every", cold_every},
+            {"controller_us", stats_json(tc_cold)},
+            {"controller_tree_steps_us", stats_json(tc_cold_tree)},
+            {"online_us", stats_json(tq_cold)},
+            {"speedup", {{"median", c.median > 0 ? q.median / c.median : 0.0},
+                         {"max", c.max > 0 ? q.max / c.max : 0.0}}}};
+  }
+  const auto se = offline::ComputeStats(te), sq = offline::ComputeStats(tq),
+             sr = offline::ComputeStats(tr);
   // Closed loop against closed loop: the QP warm-started sample after
   // sample along the trajectory (the online controller's work) against the
   // controller's explicit evaluation of the same samples in the same order.
@@ -652,6 +711,7 @@ int RunBench(const Argv& argv) {
             {"controller_sequential_ball_hits", sequential_ball},
             {"controller_sequential_by_step", by_step},
             {"controller_sequential_max_du0_difference", sequential_diff},
+            {"controller_cold_caches", cold},
             {"explicit_misses_us", stats_json(te_miss)},
             {"nearest_us", stats_json(tn)},
             {"reference_nearest_us", stats_json(tnr)},
@@ -724,6 +784,19 @@ int RunBench(const Argv& argv) {
                     speedup_closed_loop["online_us"]["max"].get<double>(),
                     speedup_closed_loop["median"].get<double>(),
                     speedup_closed_loop["max"].get<double>());
+    }
+    if (!tc_cold.empty()) {
+      const auto c = offline::ComputeStats(tc_cold), q = offline::ComputeStats(tq_cold);
+      std::printf("  with cold caches (every %ld-th sample, after a 64 MiB sweep): controller median "
+                  "%.3f us, max %.3f us",
+                  cold_every, c.median, c.max);
+      if (!tc_cold_tree.empty()) {
+        const auto ct = offline::ComputeStats(tc_cold_tree);
+        std::printf(" (%zu region changes: median %.3f, max %.3f us)", tc_cold_tree.size(),
+                    ct.median, ct.max);
+      }
+      std::printf("; online QP median %.3f us, max %.3f us: %.1fx median, %.1fx worst\n", q.median,
+                  q.max, c.median > 0 ? q.median / c.median : 0, c.max > 0 ? q.max / c.max : 0);
     }
     std::printf("  online QP: median %.3f us, p99 %.3f us, max %.3f us (iterations median %.0f, max %.0f)\n",
                 sq.median, sq.p99, sq.max, si.median, si.max);
