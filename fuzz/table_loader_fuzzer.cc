@@ -69,6 +69,9 @@ void Exercise(const regions::Table& t) {
     const online::LocateResult a = packed.Locate(theta.data()), b = exact.Locate(theta.data());
     // (and as after a region change: the first group screened by all lead rows)
     const online::LocateResult c = packed.Locate(theta.data(), true), d = exact.Locate(theta.data(), true);
+    // (warming reads around theta and the region found: must stay in bounds)
+    packed.Warm(theta.data(), loc.region);
+    exact.Warm(theta.data(), loc.region);
     if (a.region != loc.region || a.leaf != loc.leaf || b.region != loc.region || b.leaf != loc.leaf ||
         c.region != loc.region || c.leaf != loc.leaf || d.region != loc.region || d.leaf != loc.leaf) {
       std::fprintf(stderr, "table_loader_fuzzer: packed lookup disagrees with the reference\n");
@@ -105,7 +108,7 @@ void Exercise(const regions::Table& t) {
   }
   online::ExplicitController controller;
   std::string why;
-  (void)controller.Setup(t, {}, &why);
+  if (controller.Setup(t, {}, &why)) controller.Warm();  // (no previous region yet)
 }
 
 void TryTable(const std::string& bytes) {

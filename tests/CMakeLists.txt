@@ -146,6 +146,29 @@ if(fixture_empc)
                    ${CMAKE_CURRENT_BINARY_DIR}/c_api_sim/trajectory.csv ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(deploy_c_api_test PROPERTIES
                        FIXTURES_REQUIRED deploy_c_api_table LABELS deploy)
+  # The explicit controller allocates nothing after Setup (and Warm changes
+  # no output), on the same fixtures: the online sources compiled into the
+  # test with EIGEN_RUNTIME_NO_MALLOC, operator new counted.
+  add_executable(online_explicit_controller_alloc_test
+                 online/explicit_controller_alloc_test.cc support/malloc_counter.cc
+                 ${PROJECT_SOURCE_DIR}/online/src/explicit_controller.cc
+                 ${PROJECT_SOURCE_DIR}/online/src/point_location.cc
+                 ${PROJECT_SOURCE_DIR}/online/src/mpc_controller.cc
+                 ${PROJECT_SOURCE_DIR}/online/src/parametric_qp_solver.cc
+                 ${PROJECT_SOURCE_DIR}/online/src/active_set_qp.cc)
+  set_source_files_properties(${PROJECT_SOURCE_DIR}/online/src/point_location.cc
+                              TARGET_DIRECTORY online_explicit_controller_alloc_test
+                              PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  target_include_directories(online_explicit_controller_alloc_test PRIVATE
+                             ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/online/include)
+  target_link_libraries(online_explicit_controller_alloc_test PRIVATE empc::regions_io Eigen3::Eigen
+                        GTest::gtest GTest::gtest_main empc_build_flags)
+  target_compile_definitions(online_explicit_controller_alloc_test PRIVATE EIGEN_RUNTIME_NO_MALLOC
+      EMPC_ALLOC_TEST_TABLE="${CMAKE_CURRENT_BINARY_DIR}/c_api_table.empc"
+      EMPC_ALLOC_TEST_TRAJECTORY="${CMAKE_CURRENT_BINARY_DIR}/c_api_sim/trajectory.csv")
+  add_test(NAME online_explicit_controller_alloc_test COMMAND online_explicit_controller_alloc_test)
+  set_tests_properties(online_explicit_controller_alloc_test PROPERTIES
+                       FIXTURES_REQUIRED deploy_c_api_table LABELS online)
 endif()
 
 # C export: `empc export` writes C99 sources at build time (a paper-case1

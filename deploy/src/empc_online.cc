@@ -100,6 +100,10 @@ empc_controller* empc_load(const char* table_path, char* error, size_t error_siz
 
 void empc_free(empc_controller* controller) { delete controller; }
 
+void empc_warm(empc_controller* c) {
+  if (c) c->controller.Warm();
+}
+
 int empc_step(empc_controller* c, const double x[6], const double r[2], double u[2],
               empc_step_info* info) {
   empc_step_info local{EMPC_STATUS_INVALID_ARGUMENT, -1, 0.0, 0};

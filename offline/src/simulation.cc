@@ -85,6 +85,7 @@ SampledController Wrap(online::ExplicitController& c) {
   SampledController s;
   s.step = [&c](const Vector6& x, const Eigen::Vector2d& r) { return c.Step(x, r); };
   s.sigma = [&c]() { return c.sigma(); };
+  s.warm = [&c]() { c.Warm(); };
   return s;
 }
 

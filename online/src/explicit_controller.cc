@@ -45,14 +45,39 @@ void ExplicitController::Reset(const Eigen::Vector2d& sigma) noexcept {
   fallback_.Reset(sigma);
 }
 
-ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x,
-                                           const Eigen::Vector2d& sigma,
-                                           const Eigen::Ref<const Eigen::VectorXd>& r) noexcept {
-  ControlOutput out;
-  if (!table_) return out;
-  theta_.head(6) = x - x_e_;
-  theta_.segment(6, 2) = sigma;
-  theta_.tail(2) = r - y_e_;
+void ExplicitController::Warm() noexcept {
+  if (!table_) return;
+  // The next sample's likely work, done once on the previous sample's theta
+  // with the state put back: the same code and memory as Evaluate (the
+  // lookup from the previous region, its law; the previous region's rows
+  // and a region change's tree path and leaf, which the next sample may
+  // need), plus the leaf's first candidates (RegionLocator::Warm). A miss
+  // before (no region) has no lookup to repeat: the fallback QP's warm
+  // start is not touched.
+  double sink = u_min_.sum() + u_max_.sum() + x_e_.sum() + y_e_.sum();
+  const std::int32_t r = last_.region;
+  if (r >= 0) {
+    // Evaluate itself, on the previous sample's inputs: the same theta_,
+    // which region r holds (its ball or its rows say so again), so no QP;
+    // its own code is part of what the sample would find cold.
+    const LocateResult kept_last = last_;
+    const RegionLocator::InteriorBall kept_ball = ball_;
+    const Eigen::Matrix<double, 6, 1> x = last_x_;
+    const Eigen::Vector2d sigma = last_sigma_, ref = last_r_;
+    sink += Evaluate(x, sigma, ref).u.sum();
+    last_ = kept_last;
+    ball_ = kept_ball;
+    RegionLocator::InteriorBall ball;
+    sink += locator_.ContainsWithBall(r, theta_.data(), &ball);
+  }
+  sink += locator_.Locate(theta_.data(), /*region_change=*/true).region;
+  locator_.Warm(theta_.data(), r);
+  __asm__ volatile("" : : "x"(sink));  // (the reads are kept)
+}
+
+// The lookup of theta_ from the previous sample's region (sets last_ and
+// ball_; a miss also names the nearest candidate).
+void ExplicitController::LookUp() noexcept {
   // Closed loop: consecutive samples usually stay in the same region. The
   // previous sample's region comes with an interior ball (RegionLocator::
   // ContainsWithBall: every point within its radius passes the region's
@@ -86,6 +111,20 @@ ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorX
     if (last_.region < 0)
       last_.nearest = locator_.Nearest(last_.leaf, theta_.data(), &last_.halfspace_tests);
   }
+}
+
+ControlOutput ExplicitController::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x,
+                                           const Eigen::Vector2d& sigma,
+                                           const Eigen::Ref<const Eigen::VectorXd>& r) noexcept {
+  ControlOutput out;
+  if (!table_) return out;
+  theta_.head(6) = x - x_e_;
+  theta_.segment(6, 2) = sigma;
+  theta_.tail(2) = r - y_e_;
+  last_x_ = x;  // (Warm repeats this sample)
+  last_sigma_ = sigma;
+  last_r_ = r;
+  LookUp();
   if (last_.region >= 0) {
     EvaluateLaw(*table_, last_.law, theta_.data(), law_out_.data());
     out.u = u_e_ + law_out_.head(2);

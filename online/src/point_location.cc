@@ -979,6 +979,67 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
   return v;
 }
 
+// Reads one value per cache line of [p, p + bytes) (a read, unlike a
+// prefetch, also fills the TLB), into *sum.
+template <typename T>
+inline void TouchLines(const T* p, std::size_t count, double* sum) noexcept {
+  const char* c = reinterpret_cast<const char*>(p);
+  const std::size_t bytes = count * sizeof(T);
+  for (std::size_t off = 0; off < bytes; off += 64) *sum += static_cast<double>(c[off]);
+  if (bytes > 0) *sum += static_cast<double>(c[bytes - 1]);
+}
+
+void RegionLocator::Warm(const double* theta, std::int32_t region) const noexcept {
+  if (!table_) return;
+  const regions::Table& t = *table_;
+  double sum = 0;
+  // The region's rows and ball norms (ContainsWithBall reads them) and its law.
+  if (region >= 0 && region < t.num_regions()) {
+    if (filter_) {
+      const std::size_t b0 = static_cast<std::size_t>(fblock_begin_[region]);
+      const std::size_t nb = static_cast<std::size_t>(fblock_begin_[region + 1]) - b0;
+      TouchLines(fblocks_.data() + b0 * fstride_, nb * fstride_, &sum);
+      if (!fball_inv_norm_.empty()) TouchLines(fball_inv_norm_.data() + b0 * kFLanes, nb * kFLanes, &sum);
+    } else {
+      TouchLines(RegionRows(region), static_cast<std::size_t>(RegionBlocks(region)) * stride_, &sum);
+      if (!ball_inv_norm_.empty())
+        TouchLines(ball_inv_norm_.data() + static_cast<std::size_t>(block_begin_[region]) * kLanes,
+                   static_cast<std::size_t>(RegionBlocks(region)) * kLanes, &sum);
+    }
+    const std::int32_t law = t.region_law[region];  // (EvaluateLaw's reads)
+    const std::size_t d = static_cast<std::size_t>(t.law_dim);
+    TouchLines(&t.law_gain[static_cast<std::size_t>(law) * d * p_], d * p_, &sum);
+    TouchLines(&t.law_offset[static_cast<std::size_t>(law) * d], d, &sum);
+  }
+  if (InBox(theta)) {
+    // The tree's path (Locate's descent), the leaf's list and the screens
+    // and first blocks of its first kWarmCandidates candidates.
+    int nodes = 0;
+    const std::int32_t leaf = DescendTree(t, theta, &nodes);
+    const std::int32_t first = t.leaf_begin[leaf];
+    const int count = std::min(kWarmCandidates, t.leaf_begin[leaf + 1] - first);
+    TouchLines(&t.leaf_region[first], static_cast<std::size_t>(count), &sum);
+    if (filter_) {
+      const std::size_t groups = static_cast<std::size_t>((count + kFLanes - 1) / kFLanes);
+      TouchLines(fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * fstride_,
+                 groups * screen_depth_ * fstride_, &sum);
+    } else {
+      TouchLines(screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_,
+                 static_cast<std::size_t>((count + kLanes - 1) / kLanes) * stride_, &sum);
+    }
+    for (int c = 0; c < count; ++c) {
+      const std::int32_t r = t.leaf_region[first + c];
+      if (filter_) {
+        const std::size_t b0 = static_cast<std::size_t>(fblock_begin_[r]);
+        if (fblock_begin_[r + 1] > fblock_begin_[r]) TouchLines(fblocks_.data() + b0 * fstride_, fstride_, &sum);
+      } else if (RegionBlocks(r) > 0) {
+        TouchLines(RegionRows(r), stride_, &sum);
+      }
+    }
+  }
+  __asm__ volatile("" : : "x"(sum));  // (the reads are kept)
+}
+
 std::size_t RegionLocator::bytes() const {
   return (blocks_.size() + screens_.size() + box_lo_.size() + box_hi_.size() +
           ball_inv_norm_.size() + ball_scale_.size()) * sizeof(double) +

@@ -167,6 +167,7 @@ static void TestNullAndStrings(void) {
   CHECK(info.status == EMPC_STATUS_INVALID_ARGUMENT && info.region == -1);
   CHECK(u[0] == 7 && u[1] == 7); /* untouched without a handle */
   CHECK(empc_step(NULL, NULL, NULL, NULL, NULL) == EMPC_STATUS_INVALID_ARGUMENT);
+  empc_warm(NULL); /* a no-op */
   empc_reset(NULL, NULL);
   empc_free(NULL);
   CHECK(empc_parameter_dim(NULL) == 0 && empc_horizon(NULL) == 0);
@@ -234,6 +235,7 @@ static void TestController(const char* table, const char* trajectory) {
     if (rows == 0) empc_reset(c, sim_sigma);
     CHECK(empc_sigma(c, sigma) == 0);
     CHECK(fabs(sigma[0] - sim_sigma[0]) < 1e-7 && fabs(sigma[1] - sim_sigma[1]) < 1e-7);
+    if (rows % 2) empc_warm(c); /* (changes nothing: the replay still matches) */
     s = empc_step(c, x, r, u, &info);
     CHECK(ValidOutcome(s));
     CHECK(info.status == s);

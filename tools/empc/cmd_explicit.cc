@@ -411,7 +411,9 @@ const char* kBenchHelp =
     "sample of the closed loop (--cold-every C, default 10; 0: none) is timed\n"
     "once after a 64 MiB sweep has pushed the table, the locator and the QP\n"
     "out of the caches (as when other work runs in the 20 ms between two\n"
-    "samples), for the controller and for the online QP alike.\n"
+    "samples), for the controller and for the online QP alike, and for the\n"
+    "controller once more with ExplicitController::Warm called after the\n"
+    "sweep (what a real-time loop can do while the measurement is awaited).\n"
     "  --plot FILE   histogram and CDF of both times per point (gnuplot; .png or .svg)\n";
 
 }  // namespace
@@ -625,30 +627,44 @@ int RunBench(const Argv& argv) {
   // between two samples; the online QP the same way, warm-started along the
   // same samples. (The warm times above keep the fastest of R passes.)
   const long cold_every = a.Integer("cold-every", 10, 0, 1000000);
-  std::vector<double> tc_cold, tc_cold_tree, tq_cold;
+  std::vector<double> tc_cold, tc_cold_tree, tq_cold, tc_warmed, tc_warmed_tree, t_warm;
   if (!trajectory.empty() && cold_every > 0) {
     std::vector<unsigned char> sweep(std::size_t{64} << 20, 1);
     unsigned swept = 0;
     const auto evict = [&] {
       for (std::size_t i = 0; i < sweep.size(); i += 64) swept += sweep[i];
     };
-    online::ExplicitController ctrl;
-    std::string err;
-    if (!ctrl.Setup(t, {}, &err)) throw std::runtime_error("bench: controller setup: " + err);
-    ctrl.Reset(trajectory.front().sigma);
-    for (std::size_t k = 0; k < trajectory.size(); ++k) {
-      const offline::SimSample& smp = trajectory[k];
-      if (k % cold_every != 0) {
+    // warm: ExplicitController::Warm after the sweep (its time apart), as
+    // a real-time loop can call it while the measurement is awaited.
+    const auto replay = [&](bool warm, std::vector<double>* all, std::vector<double>* tree,
+                            std::vector<double>* warm_us) {
+      online::ExplicitController ctrl;
+      std::string err;
+      if (!ctrl.Setup(t, {}, &err)) throw std::runtime_error("bench: controller setup: " + err);
+      ctrl.Reset(trajectory.front().sigma);
+      for (std::size_t k = 0; k < trajectory.size(); ++k) {
+        const offline::SimSample& smp = trajectory[k];
+        if (k % cold_every != 0) {
+          ctrl.Evaluate(smp.x, smp.sigma, smp.r);
+          continue;
+        }
+        evict();
+        // (the measurement itself arrives fresh, in cache, on the controller PC)
+        swept += static_cast<unsigned>(smp.x.sum() + smp.sigma.sum() + smp.r.sum() != 0);
+        if (warm) {
+          const auto w0 = Clock::now();
+          ctrl.Warm();
+          warm_us->push_back(Us(w0, Clock::now()));
+        }
+        const auto a0 = Clock::now();
         ctrl.Evaluate(smp.x, smp.sigma, smp.r);
-        continue;
+        const auto a1 = Clock::now();
+        all->push_back(Us(a0, a1));
+        if (step_kind[k] == 2) tree->push_back(all->back());
       }
-      evict();
-      const auto a0 = Clock::now();
-      ctrl.Evaluate(smp.x, smp.sigma, smp.r);
-      const auto a1 = Clock::now();
-      tc_cold.push_back(Us(a0, a1));
-      if (step_kind[k] == 2) tc_cold_tree.push_back(tc_cold.back());
-    }
+    };
+    replay(false, &tc_cold, &tc_cold_tree, nullptr);
+    replay(true, &tc_warmed, &tc_warmed_tree, &t_warm);
     online::ParametricQpSolver cold_qp;
     SetupTableQp(t, true, cold_qp);
     for (std::size_t k = 0; k < trajectory.size(); ++k) {
@@ -657,6 +673,7 @@ int RunBench(const Argv& argv) {
         continue;
       }
       evict();
+      swept += static_cast<unsigned>(pts[k].sum() != 0);  // (the fresh measurement, as above)
       const auto a0 = Clock::now();
       cold_qp.Solve(pts[k]);
       const auto a1 = Clock::now();
@@ -671,6 +688,9 @@ int RunBench(const Argv& argv) {
             {"controller_us", stats_json(tc_cold)},
             {"controller_tree_steps_us", stats_json(tc_cold_tree)},
             {"online_us", stats_json(tq_cold)},
+            {"warmed_controller_us", stats_json(tc_warmed)},
+            {"warmed_controller_tree_steps_us", stats_json(tc_warmed_tree)},
+            {"warm_us", stats_json(t_warm)},
             {"speedup", {{"median", c.median > 0 ? q.median / c.median : 0.0},
                          {"max", c.max > 0 ? q.max / c.max : 0.0}}}};
   }
@@ -797,6 +817,16 @@ int RunBench(const Argv& argv) {
       }
       std::printf("; online QP median %.3f us, max %.3f us: %.1fx median, %.1fx worst\n", q.median,
                   q.max, c.median > 0 ? q.median / c.median : 0, c.max > 0 ? q.max / c.max : 0);
+      const auto w = offline::ComputeStats(tc_warmed), wu = offline::ComputeStats(t_warm);
+      std::printf("    warmed first (ExplicitController::Warm after the sweep, median %.3f us, max "
+                  "%.3f us): controller median %.3f us, max %.3f us",
+                  wu.median, wu.max, w.median, w.max);
+      if (!tc_warmed_tree.empty()) {
+        const auto wt = offline::ComputeStats(tc_warmed_tree);
+        std::printf(" (region changes: median %.3f, max %.3f us)", wt.median, wt.max);
+      }
+      std::printf("; %.1fx median, %.1fx worst against the cold QP\n",
+                  w.median > 0 ? q.median / w.median : 0, w.max > 0 ? q.max / w.max : 0);
     }
     std::printf("  online QP: median %.3f us, p99 %.3f us, max %.3f us (iterations median %.0f, max %.0f)\n",
                 sq.median, sq.p99, sq.max, si.median, si.max);

@@ -53,7 +53,7 @@ const char* kHelp =
     "               [--table FILE | --bundle DIR [--constraint-set NAME] [--hysteresis H]]\n"
     "               [--duration S] [--horizon N] --out DIR [--plant-port P] [--lockstep]\n"
     "               [--time-scale F] [--rx-timeout-ms T] [--drop-every K] [--stop-after K]\n"
-    "               [--give-up K] [--priority P] [--no-rt] [--no-plot] [--json]\n\n"
+    "               [--give-up K] [--priority P] [--no-rt] [--no-warm] [--no-plot] [--json]\n\n"
     "Runs the controller in a real-time loop at the scenario's Ts (monotonic\n"
     "clock, absolute deadlines; SCHED_FIFO and mlockall where permitted) against\n"
     "the nonlinear plant in another process, over loopback UDP (wire format:\n"
@@ -78,6 +78,8 @@ const char* kHelp =
     "  --give-up K       end the run after K consecutive samples without state (default 50)\n"
     "  --priority P      SCHED_FIFO priority of the loop and the spawned plant\n"
     "                    (default 80); --no-rt: do not try\n"
+    "  --no-warm         explicit control: do not warm the caches while the state is\n"
+    "                    awaited (ExplicitController::Warm after each READ)\n"
     "  --json            print metrics.json to stdout as well\n";
 
 enum class Link { kOk, kTimeout, kRefused, kError, kOverrun };
@@ -169,7 +171,7 @@ int RunRt(const Argv& argv) {
          {"scenario", "controller", "table", "bundle", "constraint-set", "hysteresis", "duration",
           "horizon", "out", "plant-port", "time-scale", "rx-timeout-ms", "drop-every",
           "stop-after", "give-up", "priority"},
-         {"lockstep", "no-rt", "no-plot", "json"});
+         {"lockstep", "no-rt", "no-warm", "no-plot", "json"});
   if (a.Has("help")) return std::fputs(kHelp, stdout), 0;
   if (!a.positional().empty()) throw UsageError("unexpected argument '" + a.positional()[0] + "'");
   const std::string scenario_arg = a.String("scenario", "paper-case1");
@@ -285,6 +287,7 @@ int RunRt(const Argv& argv) {
   sa.sa_handler = OnSignal;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+  const bool warm = !a.Flag("no-warm");
   const std::int64_t t0 = rt::NowNs() + 20000000;  // 20 ms to settle
   for (long k = 0; k < K && !g_interrupted; ++k) {
     const std::int64_t deadline = t0 + k * period_ns;
@@ -299,6 +302,10 @@ int RunRt(const Argv& argv) {
     const bool overrun = wake > deadline + period_ns;
     if (overrun) q.link = Link::kOverrun;
     else sock.Send(pk);
+    // While the state is on its way: the table's memory the step will most
+    // likely need back into the caches (explicit control; docs/explicit.md,
+    // "Session 13"), off the time from the state's arrival to the input.
+    if (!overrun && ctl.warm && warm) ctl.warm();
     // Woken late: the plant still gets up to rx_timeout, never past t_{k+1}.
     const std::int64_t rx_until = std::max(deadline + rx_timeout_ns,
                                            std::min(wake + rx_timeout_ns, deadline + period_ns));
@@ -412,6 +419,7 @@ int RunRt(const Argv& argv) {
                                        : "external 127.0.0.1:" + std::to_string(port)},
                    {"sched_fifo", fifo},
                    {"mlockall", locked},
+                   {"warm", warm && static_cast<bool>(ctl.warm)},
                    {"link_status", links},
                    {"held_samples", held_samples},
                    {"first_held_sample", first_held},

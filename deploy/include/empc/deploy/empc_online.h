@@ -82,6 +82,15 @@ int empc_step(empc_controller* controller, const double x[6], const double r[2],
               empc_step_info* info);
 
 /**
+ * Reads into the caches the table memory that the next empc_step most
+ * likely needs (the previous sample's region and law, the tree's path of
+ * the previous parameter), changing nothing else. Where other work evicts
+ * the caches between samples, calling it while the measurement is awaited
+ * takes those first touches off the step's latency. NULL: a no-op.
+ */
+void empc_warm(empc_controller* controller);
+
+/**
  * Sets the integrator state and forgets the held input and the warm start.
  * sigma NULL or not finite: the table's sigma0.
  */

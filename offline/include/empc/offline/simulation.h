@@ -38,6 +38,10 @@ struct SimResult {
 struct SampledController {
   std::function<online::ControlOutput(const Vector6& x_measured, const Eigen::Vector2d& r)> step;
   std::function<Eigen::Vector2d()> sigma;
+  /// Optional: reads into the caches what the next step most likely needs
+  /// (ExplicitController::Warm); a real-time loop calls it while the
+  /// measurement is awaited. Empty for controllers without one.
+  std::function<void()> warm;
 };
 
 /// Adapter for the online MPC controller.

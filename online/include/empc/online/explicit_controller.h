@@ -11,7 +11,8 @@
 ///   u = clamp(u_e + du_0, u_min, u_max),  sigma <- sigma + Ts (r - y)
 ///
 /// The table is borrowed (must outlive the controller). Point location
-/// (point_location.h) and Step are noexcept and allocation-free after Setup.
+/// (point_location.h), Step and Warm are noexcept and allocation-free after
+/// Setup.
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -43,6 +44,15 @@ class ExplicitController {
   /// fallback QP fails.
   ControlOutput Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Vector2d& sigma,
                          const Eigen::Ref<const Eigen::VectorXd>& r) noexcept;
+  /// Reads into the caches what the next sample most likely needs: the
+  /// previous sample's Evaluate once more (with the state put back),
+  /// its region's rows, the tree's path and leaf as after a region change,
+  /// and the leaf's first candidates (RegionLocator::Warm). No output,
+  /// counter or warm start changes. Where other work evicts the caches
+  /// between samples, a call while the measurement is awaited takes the
+  /// first touches of memory and code off the sample's latency
+  /// (docs/explicit.md, "Session 13"). Allocation-free.
+  void Warm() noexcept;
   /// Replaces the integrator state, keeping the warm start and counters.
   void SetSigma(const Eigen::Vector2d& sigma) noexcept { sigma_ = sigma; }
   /// Sets the held input (applied on bad input) without other changes.
@@ -57,9 +67,13 @@ class ExplicitController {
   long steps() const { return steps_; }
 
  private:
+  void LookUp() noexcept;  // theta_ -> last_ (and ball_), see the .cc
   const regions::Table* table_ = nullptr;
   OnlineMpcController fallback_;
   Eigen::VectorXd x_e_, theta_, law_out_;
+  // The last Evaluate's inputs (Warm repeats that sample).
+  Eigen::Matrix<double, 6, 1> last_x_ = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Vector2d last_sigma_ = Eigen::Vector2d::Zero(), last_r_ = Eigen::Vector2d::Zero();
   Eigen::Vector2d u_e_, y_e_, u_min_, u_max_, sigma_, last_u_;
   double Ts_ = 0;
   LocateResult last_;

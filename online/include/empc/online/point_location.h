@@ -172,6 +172,17 @@ class RegionLocator {
   /// halfspace index of the first row attaining it (stored order).
   double MaxViolation(std::int32_t r, const double* theta, std::int32_t* argmax) const noexcept;
 
+  /// Reads (into the caches and the TLB) the memory that the next lookup
+  /// near theta most likely needs: region's rows, ball norms and law (the
+  /// controller's previous region; -1: none), the tree's path of theta,
+  /// its leaf's list, and the screens and first blocks of the leaf's first
+  /// kWarmCandidates candidates. Changes nothing: a lookup gives the same
+  /// answer with or without it. For a real-time loop whose caches other
+  /// work evicts between samples: called while the sample is awaited, it
+  /// takes those first touches off the sample's latency.
+  void Warm(const double* theta, std::int32_t region) const noexcept;
+  static constexpr int kWarmCandidates = 64;
+
   /// Bytes of the packed copy.
   std::size_t bytes() const;
 
