@@ -1008,8 +1008,8 @@ void RegionLocator::Warm(const double* theta, std::int32_t region) const noexcep
     }
     const std::int32_t law = t.region_law[region];  // (EvaluateLaw's reads)
     const std::size_t d = static_cast<std::size_t>(t.law_dim);
-    TouchLines(&t.law_gain[static_cast<std::size_t>(law) * d * p_], d * p_, &sum);
-    TouchLines(&t.law_offset[static_cast<std::size_t>(law) * d], d, &sum);
+    TouchLines(t.law_gain.data() + static_cast<std::size_t>(law) * d * p_, d * p_, &sum);
+    TouchLines(t.law_offset.data() + static_cast<std::size_t>(law) * d, d, &sum);
   }
   if (InBox(theta)) {
     // The tree's path (Locate's descent), the leaf's list and the screens
@@ -1018,22 +1018,24 @@ void RegionLocator::Warm(const double* theta, std::int32_t region) const noexcep
     const std::int32_t leaf = DescendTree(t, theta, &nodes);
     const std::int32_t first = t.leaf_begin[leaf];
     const int count = std::min(kWarmCandidates, t.leaf_begin[leaf + 1] - first);
-    TouchLines(&t.leaf_region[first], static_cast<std::size_t>(count), &sum);
-    if (filter_) {
-      const std::size_t groups = static_cast<std::size_t>((count + kFLanes - 1) / kFLanes);
-      TouchLines(fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * fstride_,
-                 groups * screen_depth_ * fstride_, &sum);
-    } else {
-      TouchLines(screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_,
-                 static_cast<std::size_t>((count + kLanes - 1) / kLanes) * stride_, &sum);
-    }
-    for (int c = 0; c < count; ++c) {
-      const std::int32_t r = t.leaf_region[first + c];
+    if (count > 0) {  // (an empty leaf has nothing more to read)
+      TouchLines(t.leaf_region.data() + first, static_cast<std::size_t>(count), &sum);
       if (filter_) {
-        const std::size_t b0 = static_cast<std::size_t>(fblock_begin_[r]);
-        if (fblock_begin_[r + 1] > fblock_begin_[r]) TouchLines(fblocks_.data() + b0 * fstride_, fstride_, &sum);
-      } else if (RegionBlocks(r) > 0) {
-        TouchLines(RegionRows(r), stride_, &sum);
+        const std::size_t groups = static_cast<std::size_t>((count + kFLanes - 1) / kFLanes);
+        TouchLines(fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * fstride_,
+                   groups * screen_depth_ * fstride_, &sum);
+      } else {
+        TouchLines(screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_,
+                   static_cast<std::size_t>((count + kLanes - 1) / kLanes) * stride_, &sum);
+      }
+      for (int c = 0; c < count; ++c) {
+        const std::int32_t r = t.leaf_region[first + c];
+        if (filter_) {
+          const std::size_t b0 = static_cast<std::size_t>(fblock_begin_[r]);
+          if (fblock_begin_[r + 1] > fblock_begin_[r]) TouchLines(fblocks_.data() + b0 * fstride_, fstride_, &sum);
+        } else if (RegionBlocks(r) > 0) {
+          TouchLines(RegionRows(r), stride_, &sum);
+        }
       }
     }
   }

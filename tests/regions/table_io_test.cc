@@ -95,6 +95,7 @@ TEST(TableIo, LocatorWithoutFilterOnHugeDomainMatchesReference) {
 // none of the tree's cells): every lookup misses, with and without the
 // float filter, and never reads past its (empty) screens (the fuzzer found
 // an index into an empty vector there; fuzz/regressions/).
+// (and warming on it: fuzz/regressions/bug_warm_empty_leaf_reference)
 TEST(TableIo, LocatorOnTableWithEmptyLeavesMisses) {
   Table t = SmallTable();
   std::fill(t.leaf_begin.begin(), t.leaf_begin.end(), 0);
@@ -114,6 +115,8 @@ TEST(TableIo, LocatorOnTableWithEmptyLeavesMisses) {
       ASSERT_EQ(b.region, -1);
       ASSERT_EQ(a.leaf, b.leaf);
       ASSERT_EQ(loc.Nearest(b.leaf, th.data(), nullptr), -1);
+      loc.Warm(th.data(), k % t.num_regions());  // (reads nothing beyond the arrays)
+      ASSERT_EQ(loc.Locate(th.data()).leaf, b.leaf);
     }
   }
 }
