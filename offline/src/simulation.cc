@@ -103,6 +103,7 @@ SampledController Wrap(bundle::ScheduledController& c) {
   SampledController s;
   s.step = [&c](const Vector6& x, const Eigen::Vector2d& r) { return c.Step(x, r); };
   s.sigma = [&c]() { return c.sigma(); };
+  s.warm = [&c]() { c.Warm(); };
   return s;
 }
 

@@ -183,6 +183,22 @@ TEST_F(Scheduling, StaircaseClosedLoopIsFiniteBoundedAndBumpless) {
   ASSERT_GE(c.switches().size(), 2u);
   for (const bundle::SwitchEvent& ev : c.switches()) EXPECT_LT(ev.jump, 1e-6) << "sample " << ev.sample;
   EXPECT_EQ(c.active(), 2);  // ends near 0.6
+  // Warm before every step (as empc rt does) changes nothing: the same run.
+  bundle::ScheduledController w;
+  ASSERT_TRUE(w.Setup(*bundle_, {}, &err)) << err;
+  w.Reset(s.mpc.sigma0, s.x0(0));
+  SampledController warmed = Wrap(w);
+  ASSERT_TRUE(static_cast<bool>(warmed.warm));
+  const auto plain_step = warmed.step;
+  warmed.step = [&](const Vector6& x, const Eigen::Vector2d& ref) {
+    w.Warm();
+    return plain_step(x, ref);
+  };
+  const SimResult rw = Simulate(s, warmed);
+  ASSERT_EQ(rw.samples.size(), r.samples.size());
+  for (std::size_t k = 0; k < r.samples.size(); ++k)
+    ASSERT_TRUE(rw.samples[k].u == r.samples[k].u && rw.samples[k].x == r.samples[k].x) << "sample " << k;
+  EXPECT_EQ(w.switches().size(), c.switches().size());
   EXPECT_NEAR(r.samples.back().x(0), 0.6, 0.05);
   EXPECT_NEAR(r.samples.back().x(1), 0.0, 0.05);
   // Scheduling tracks the staircase better than the single table at 0.

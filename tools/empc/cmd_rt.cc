@@ -78,8 +78,8 @@ const char* kHelp =
     "  --give-up K       end the run after K consecutive samples without state (default 50)\n"
     "  --priority P      SCHED_FIFO priority of the loop and the spawned plant\n"
     "                    (default 80); --no-rt: do not try\n"
-    "  --no-warm         explicit control: do not warm the caches while the state is\n"
-    "                    awaited (ExplicitController::Warm after each READ)\n"
+    "  --no-warm         explicit / scheduled control: do not warm the caches while\n"
+    "                    the state is awaited (ExplicitController::Warm after each READ)\n"
     "  --json            print metrics.json to stdout as well\n";
 
 enum class Link { kOk, kTimeout, kRefused, kError, kOverrun };

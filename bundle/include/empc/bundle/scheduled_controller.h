@@ -84,6 +84,11 @@ class ScheduledController {
   online::ControlOutput Step(const Eigen::Ref<const Eigen::VectorXd>& x,
                              const Eigen::Ref<const Eigen::VectorXd>& r);
 
+  /// The active table's ExplicitController::Warm (the real-time loop calls
+  /// it while the measurement is awaited); changes no output.
+  void Warm() noexcept {
+    if (active_ >= 0) controllers_[tables_[active_]]->Warm();
+  }
   int active() const { return active_ < 0 ? -1 : tables_[active_]; }  ///< bundle index
   const Eigen::Vector2d& sigma() const { return sigma_; }
   const std::vector<SwitchEvent>& switches() const { return switches_; }
