@@ -340,10 +340,10 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   // with a point in its relative interior). If that is j, j is a facet;
   // otherwise the row hit joins F and j is tested again. An optimal vertex
   // of an earlier LP over F (kept while it satisfies the rows F gained)
-  // answers in place of an LP when it is optimal for g_j too (VertexCache). Each LP starts at the centre (a warm
-  // start from the previous LP's optimal vertex was measured: at most 5 %
-  // faster, and it changes which facets are found where, with more
-  // unresolved steps).
+  // answers in place of an LP when it is optimal for g_j too (VertexCache).
+  // Each LP starts at the centre (a warm start from the previous LP's
+  // optimal vertex was measured: at most 5 % faster, and it changes which
+  // facets are found where, with more unresolved steps).
   Eigen::VectorXd x(p), c(p), dir(p), gdir(r);
   Eigen::MatrixXd& Gf = ws.Gf;
   Eigen::VectorXd& hf = ws.hf;

@@ -48,13 +48,12 @@ void ExplicitController::Reset(const Eigen::Vector2d& sigma) noexcept {
 void ExplicitController::Warm() noexcept {
   if (!table_) return;
   // The next sample's likely work, done once on the previous sample's theta
-  // with the state put back: the same code and memory as Evaluate (the
-  // lookup from the previous region, its law; the previous region's rows
-  // and a region change's tree path and leaf, which the next sample may
-  // need), plus the leaf's first candidates (RegionLocator::Warm). A miss
-  // before (no region) has no lookup to repeat: the fallback QP's warm
-  // start is not touched.
-  double sink = u_min_.sum() + u_max_.sum() + x_e_.sum() + y_e_.sum();
+  // with the state put back: Evaluate itself (the lookup from the previous
+  // region and its law), then the previous region's rows and a region
+  // change's tree path and leaf (RegionLocator::Warm). A miss before (no
+  // region) has no Evaluate to repeat: the fallback QP's warm start is not
+  // touched.
+  double sink = u_min_.sum() + u_max_.sum();  // (Step's clamp; Evaluate reads the rest)
   const std::int32_t r = last_.region;
   if (r >= 0) {
     // Evaluate itself, on the previous sample's inputs: the same theta_,
@@ -67,10 +66,7 @@ void ExplicitController::Warm() noexcept {
     sink += Evaluate(x, sigma, ref).u.sum();
     last_ = kept_last;
     ball_ = kept_ball;
-    RegionLocator::InteriorBall ball;
-    sink += locator_.ContainsWithBall(r, theta_.data(), &ball);
   }
-  sink += locator_.Locate(theta_.data(), /*region_change=*/true).region;
   locator_.Warm(theta_.data(), r);
   __asm__ volatile("" : : "x"(sink));  // (the reads are kept)
 }

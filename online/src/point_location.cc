@@ -992,50 +992,37 @@ inline void TouchLines(const T* p, std::size_t count, double* sum) noexcept {
 void RegionLocator::Warm(const double* theta, std::int32_t region) const noexcept {
   if (!table_) return;
   const regions::Table& t = *table_;
+  // The lookups the next sample may run, on theta and into scratch (their
+  // code as well as their data): the region's rows with its ball, and a
+  // region change's tree path and leaf.
   double sum = 0;
-  // The region's rows and ball norms (ContainsWithBall reads them) and its law.
   if (region >= 0 && region < t.num_regions()) {
-    if (filter_) {
-      const std::size_t b0 = static_cast<std::size_t>(fblock_begin_[region]);
-      const std::size_t nb = static_cast<std::size_t>(fblock_begin_[region + 1]) - b0;
-      TouchLines(fblocks_.data() + b0 * fstride_, nb * fstride_, &sum);
-      if (!fball_inv_norm_.empty()) TouchLines(fball_inv_norm_.data() + b0 * kFLanes, nb * kFLanes, &sum);
-    } else {
-      TouchLines(RegionRows(region), static_cast<std::size_t>(RegionBlocks(region)) * stride_, &sum);
-      if (!ball_inv_norm_.empty())
-        TouchLines(ball_inv_norm_.data() + static_cast<std::size_t>(block_begin_[region]) * kLanes,
-                   static_cast<std::size_t>(RegionBlocks(region)) * kLanes, &sum);
-    }
-    const std::int32_t law = t.region_law[region];  // (EvaluateLaw's reads)
-    const std::size_t d = static_cast<std::size_t>(t.law_dim);
-    TouchLines(t.law_gain.data() + static_cast<std::size_t>(law) * d * p_, d * p_, &sum);
-    TouchLines(t.law_offset.data() + static_cast<std::size_t>(law) * d, d, &sum);
+    InteriorBall ball;
+    sum += ContainsWithBall(region, theta, &ball);
   }
-  if (InBox(theta)) {
-    // The tree's path (Locate's descent), the leaf's list and the screens
-    // and first blocks of its first kWarmCandidates candidates.
-    int nodes = 0;
-    const std::int32_t leaf = DescendTree(t, theta, &nodes);
-    const std::int32_t first = t.leaf_begin[leaf];
-    const int count = std::min(kWarmCandidates, t.leaf_begin[leaf + 1] - first);
-    if (count > 0) {  // (an empty leaf has nothing more to read)
-      TouchLines(t.leaf_region.data() + first, static_cast<std::size_t>(count), &sum);
+  const LocateResult loc = Locate(theta, /*region_change=*/true);
+  // Then the leaf's list and the screens and first blocks of its first
+  // kWarmCandidates candidates, which that lookup may have stopped short of.
+  const std::int32_t leaf = loc.leaf;
+  const std::int32_t first = leaf >= 0 ? t.leaf_begin[leaf] : 0;
+  const int count = leaf >= 0 ? std::min(kWarmCandidates, t.leaf_begin[leaf + 1] - first) : 0;
+  if (count > 0) {  // (an empty leaf has nothing more to read)
+    TouchLines(t.leaf_region.data() + first, static_cast<std::size_t>(count), &sum);
+    if (filter_) {
+      const std::size_t groups = static_cast<std::size_t>((count + kFLanes - 1) / kFLanes);
+      TouchLines(fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * fstride_,
+                 groups * screen_depth_ * fstride_, &sum);
+    } else {
+      TouchLines(screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_,
+                 static_cast<std::size_t>((count + kLanes - 1) / kLanes) * stride_, &sum);
+    }
+    for (int c = 0; c < count; ++c) {
+      const std::int32_t r = t.leaf_region[first + c];
       if (filter_) {
-        const std::size_t groups = static_cast<std::size_t>((count + kFLanes - 1) / kFLanes);
-        TouchLines(fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * fstride_,
-                   groups * screen_depth_ * fstride_, &sum);
-      } else {
-        TouchLines(screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_,
-                   static_cast<std::size_t>((count + kLanes - 1) / kLanes) * stride_, &sum);
-      }
-      for (int c = 0; c < count; ++c) {
-        const std::int32_t r = t.leaf_region[first + c];
-        if (filter_) {
-          const std::size_t b0 = static_cast<std::size_t>(fblock_begin_[r]);
-          if (fblock_begin_[r + 1] > fblock_begin_[r]) TouchLines(fblocks_.data() + b0 * fstride_, fstride_, &sum);
-        } else if (RegionBlocks(r) > 0) {
-          TouchLines(RegionRows(r), stride_, &sum);
-        }
+        if (fblock_begin_[r + 1] > fblock_begin_[r])
+          TouchLines(fblocks_.data() + static_cast<std::size_t>(fblock_begin_[r]) * fstride_, fstride_, &sum);
+      } else if (RegionBlocks(r) > 0) {
+        TouchLines(RegionRows(r), stride_, &sum);
       }
     }
   }

@@ -634,51 +634,50 @@ int RunBench(const Argv& argv) {
     const auto evict = [&] {
       for (std::size_t i = 0; i < sweep.size(); i += 64) swept += sweep[i];
     };
+    // step(k) over the trajectory in order; every C-th after the sweep,
+    // then prepare(k) (untimed), then timed. The measurement itself arrives
+    // fresh, in cache, on the controller PC: prepare reads it.
+    const auto cold_pass = [&](auto&& step, auto&& prepare, std::vector<double>* times) {
+      for (std::size_t k = 0; k < trajectory.size(); ++k) {
+        if (k % cold_every != 0) {
+          step(k);
+          continue;
+        }
+        evict();
+        prepare(k);
+        const auto a0 = Clock::now();
+        step(k);
+        times->push_back(Us(a0, Clock::now()));
+      }
+    };
     // warm: ExplicitController::Warm after the sweep (its time apart), as
     // a real-time loop can call it while the measurement is awaited.
-    const auto replay = [&](bool warm, std::vector<double>* all, std::vector<double>* tree,
-                            std::vector<double>* warm_us) {
+    const auto replay = [&](bool warm, std::vector<double>* all, std::vector<double>* tree) {
       online::ExplicitController ctrl;
       std::string err;
       if (!ctrl.Setup(t, {}, &err)) throw std::runtime_error("bench: controller setup: " + err);
       ctrl.Reset(trajectory.front().sigma);
-      for (std::size_t k = 0; k < trajectory.size(); ++k) {
+      const auto step = [&](std::size_t k) {
         const offline::SimSample& smp = trajectory[k];
-        if (k % cold_every != 0) {
-          ctrl.Evaluate(smp.x, smp.sigma, smp.r);
-          continue;
-        }
-        evict();
-        // (the measurement itself arrives fresh, in cache, on the controller PC)
-        swept += static_cast<unsigned>(smp.x.sum() + smp.sigma.sum() + smp.r.sum() != 0);
-        if (warm) {
-          const auto w0 = Clock::now();
-          ctrl.Warm();
-          warm_us->push_back(Us(w0, Clock::now()));
-        }
-        const auto a0 = Clock::now();
         ctrl.Evaluate(smp.x, smp.sigma, smp.r);
-        const auto a1 = Clock::now();
-        all->push_back(Us(a0, a1));
-        if (step_kind[k] == 2) tree->push_back(all->back());
-      }
+      };
+      cold_pass(step, [&](std::size_t k) {
+        const offline::SimSample& smp = trajectory[k];
+        swept += static_cast<unsigned>(smp.x.sum() + smp.sigma.sum() + smp.r.sum() != 0);
+        if (!warm) return;
+        const auto w0 = Clock::now();
+        ctrl.Warm();
+        t_warm.push_back(Us(w0, Clock::now()));
+      }, all);
+      for (std::size_t i = 0; i < all->size(); ++i)  // (timed: samples 0, C, 2C, ...)
+        if (step_kind[i * cold_every] == 2) tree->push_back((*all)[i]);
     };
-    replay(false, &tc_cold, &tc_cold_tree, nullptr);
-    replay(true, &tc_warmed, &tc_warmed_tree, &t_warm);
+    replay(false, &tc_cold, &tc_cold_tree);
+    replay(true, &tc_warmed, &tc_warmed_tree);
     online::ParametricQpSolver cold_qp;
     SetupTableQp(t, true, cold_qp);
-    for (std::size_t k = 0; k < trajectory.size(); ++k) {
-      if (k % cold_every != 0) {
-        cold_qp.Solve(pts[k]);
-        continue;
-      }
-      evict();
-      swept += static_cast<unsigned>(pts[k].sum() != 0);  // (the fresh measurement, as above)
-      const auto a0 = Clock::now();
-      cold_qp.Solve(pts[k]);
-      const auto a1 = Clock::now();
-      tq_cold.push_back(Us(a0, a1));
-    }
+    cold_pass([&](std::size_t k) { cold_qp.Solve(pts[k]); },
+              [&](std::size_t k) { swept += static_cast<unsigned>(pts[k].sum() != 0); }, &tq_cold);
     __asm__ volatile("" : : "r"(swept));  // (the sweep's reads are not optimised away)
   }
   json cold = json::object();
@@ -806,26 +805,26 @@ int RunBench(const Argv& argv) {
                     speedup_closed_loop["max"].get<double>());
     }
     if (!tc_cold.empty()) {
-      const auto c = offline::ComputeStats(tc_cold), q = offline::ComputeStats(tq_cold);
+      const auto c = offline::ComputeStats(tc_cold), q = offline::ComputeStats(tq_cold),
+                 w = offline::ComputeStats(tc_warmed), wu = offline::ComputeStats(t_warm);
+      // " (K region changes: median M, max X us)", or "" when none was timed
+      const auto changes = [](const std::vector<double>& v) {
+        if (v.empty()) return std::string();
+        const auto st = offline::ComputeStats(v);
+        char buf[120];
+        std::snprintf(buf, sizeof buf, " (%zu region changes: median %.3f, max %.3f us)", v.size(),
+                      st.median, st.max);
+        return std::string(buf);
+      };
       std::printf("  with cold caches (every %ld-th sample, after a 64 MiB sweep): controller median "
-                  "%.3f us, max %.3f us",
-                  cold_every, c.median, c.max);
-      if (!tc_cold_tree.empty()) {
-        const auto ct = offline::ComputeStats(tc_cold_tree);
-        std::printf(" (%zu region changes: median %.3f, max %.3f us)", tc_cold_tree.size(),
-                    ct.median, ct.max);
-      }
-      std::printf("; online QP median %.3f us, max %.3f us: %.1fx median, %.1fx worst\n", q.median,
-                  q.max, c.median > 0 ? q.median / c.median : 0, c.max > 0 ? q.max / c.max : 0);
-      const auto w = offline::ComputeStats(tc_warmed), wu = offline::ComputeStats(t_warm);
+                  "%.3f us, max %.3f us%s; online QP median %.3f us, max %.3f us: %.1fx median, "
+                  "%.1fx worst\n",
+                  cold_every, c.median, c.max, changes(tc_cold_tree).c_str(), q.median, q.max,
+                  c.median > 0 ? q.median / c.median : 0, c.max > 0 ? q.max / c.max : 0);
       std::printf("    warmed first (ExplicitController::Warm after the sweep, median %.3f us, max "
-                  "%.3f us): controller median %.3f us, max %.3f us",
-                  wu.median, wu.max, w.median, w.max);
-      if (!tc_warmed_tree.empty()) {
-        const auto wt = offline::ComputeStats(tc_warmed_tree);
-        std::printf(" (region changes: median %.3f, max %.3f us)", wt.median, wt.max);
-      }
-      std::printf("; %.1fx median, %.1fx worst against the cold QP\n",
+                  "%.3f us): controller median %.3f us, max %.3f us%s; %.1fx median, %.1fx worst "
+                  "against the cold QP\n",
+                  wu.median, wu.max, w.median, w.max, changes(tc_warmed_tree).c_str(),
                   w.median > 0 ? q.median / w.median : 0, w.max > 0 ? q.max / w.max : 0);
     }
     std::printf("  online QP: median %.3f us, p99 %.3f us, max %.3f us (iterations median %.0f, max %.0f)\n",

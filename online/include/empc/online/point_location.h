@@ -172,14 +172,14 @@ class RegionLocator {
   /// halfspace index of the first row attaining it (stored order).
   double MaxViolation(std::int32_t r, const double* theta, std::int32_t* argmax) const noexcept;
 
-  /// Reads (into the caches and the TLB) the memory that the next lookup
-  /// near theta most likely needs: region's rows, ball norms and law (the
-  /// controller's previous region; -1: none), the tree's path of theta,
-  /// its leaf's list, and the screens and first blocks of the leaf's first
-  /// kWarmCandidates candidates. Changes nothing: a lookup gives the same
-  /// answer with or without it. For a real-time loop whose caches other
-  /// work evicts between samples: called while the sample is awaited, it
-  /// takes those first touches off the sample's latency.
+  /// Runs, into scratch, the lookups the next sample near theta may need
+  /// (ContainsWithBall on `region`, the controller's previous one, -1:
+  /// none; Locate as after a region change), then reads the screens and
+  /// first blocks of the leaf's first kWarmCandidates candidates: their
+  /// code and memory into the caches and the TLB. Changes nothing. For a
+  /// real-time loop whose caches other work evicts between samples:
+  /// called while the sample is awaited, it takes those first touches off
+  /// the sample's latency.
   void Warm(const double* theta, std::int32_t region) const noexcept;
   static constexpr int kWarmCandidates = 64;
 
