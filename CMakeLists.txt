@@ -49,6 +49,7 @@ if(EMPC_BUILD_FUZZERS)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+include(cmake/precompiled_headers.cmake)
 
 include(GNUInstallDirs)
 add_subdirectory(regions)

@@ -46,5 +46,6 @@ target_link_libraries(empc_offline
   PRIVATE NLopt::nlopt CGAL::CGAL nlohmann_json::nlohmann_json
           $<BUILD_INTERFACE:empc_build_flags>)
 target_include_directories(empc_offline PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+empc_precompile_headers(empc_offline <Eigen/Dense> <nlohmann/json.hpp>)
 install(TARGETS empc_offline EXPORT empcTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -2,12 +2,24 @@ find_package(GTest REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 include(GoogleTest)
 
-# empc_add_gtest(NAME SOURCES src... LIBS lib... [LABELS l...])
+# empc_add_gtest(NAME SOURCES src... LIBS lib... [LABELS l...] [NO_PCH])
+# The first test precompiles GoogleTest and Eigen; the others reuse its
+# header, except NO_PCH ones (their own Eigen configuration, e.g.
+# EIGEN_RUNTIME_NO_MALLOC, must be what Eigen is parsed with).
 function(empc_add_gtest name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "NO_PCH" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main
                                         empc_build_flags)
+  get_property(donor GLOBAL PROPERTY EMPC_GTEST_PCH_DONOR)
+  if(T_NO_PCH)
+  elseif(donor)
+    empc_reuse_precompiled_headers(${name} ${donor})
+  else()
+    target_link_libraries(${name} PRIVATE Eigen3::Eigen)
+    empc_precompile_headers(${name} <gtest/gtest.h> <Eigen/Dense>)
+    set_property(GLOBAL PROPERTY EMPC_GTEST_PCH_DONOR ${name})
+  endif()
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS "${T_LABELS}")
@@ -80,7 +92,7 @@ empc_add_gtest(offline_scheduling_test SOURCES offline/scheduling_test.cc
 empc_add_gtest(online_active_set_qp_test
                SOURCES online/active_set_qp_test.cc support/malloc_counter.cc
                        ${PROJECT_SOURCE_DIR}/online/src/active_set_qp.cc
-               LIBS empc::regions Eigen3::Eigen LABELS online)
+               LIBS empc::regions Eigen3::Eigen LABELS online NO_PCH)
 target_include_directories(online_active_set_qp_test PRIVATE
                            ${PROJECT_SOURCE_DIR}/online/include)
 target_compile_definitions(online_active_set_qp_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
@@ -195,7 +207,7 @@ if(EMPC_BUILD_TOOLS)
     list(APPEND export_sources ${gen}/${prefix}.c)
   endforeach()
   set_source_files_properties(${export_sources} PROPERTIES
-    COMPILE_OPTIONS "-std=c99;-Wall;-Wextra;-Werror;-pedantic")
+    COMPILE_OPTIONS "-std=c99;-Wall;-Wextra;-Werror;-pedantic" SKIP_PRECOMPILE_HEADERS ON)
   empc_add_gtest(deploy_c_export_test SOURCES deploy/c_export_test.cc ${export_sources}
                  LIBS empc::online empc::regions_io LABELS deploy)
   target_include_directories(deploy_c_export_test PRIVATE ${gen})

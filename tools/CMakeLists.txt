@@ -27,6 +27,7 @@ target_link_libraries(empc_cli PUBLIC empc::offline empc::online empc::deploy em
                                       nlohmann_json::nlohmann_json
                                PRIVATE empc_build_flags)
 target_include_directories(empc_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+empc_precompile_headers(empc_cli <Eigen/Dense> <nlohmann/json.hpp>)
 
 add_executable(empc empc/main.cc)
 target_link_libraries(empc PRIVATE empc_cli empc_build_flags)
