@@ -71,7 +71,9 @@ class ExplicitController {
   const regions::Table* table_ = nullptr;
   OnlineMpcController fallback_;
   Eigen::VectorXd x_e_, theta_, law_out_;
-  // The last Evaluate's inputs (Warm repeats that sample).
+  // The last Evaluate's inputs: Warm repeats that sample through Evaluate
+  // itself. (Rerunning only its lookup and law on theta_ was measured: the
+  // warmed cold-cache median rose from 0.33-0.41 to 0.90-1.14 us.)
   Eigen::Matrix<double, 6, 1> last_x_ = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Vector2d last_sigma_ = Eigen::Vector2d::Zero(), last_r_ = Eigen::Vector2d::Zero();
   Eigen::Vector2d u_e_, y_e_, u_min_, u_max_, sigma_, last_u_;
