@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace empc::online {
@@ -146,6 +147,7 @@ EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
 // sure, one with d > rho fails for sure, any other is re-tested in double.
 constexpr int kFLanes = 8;
 typedef float F8 __attribute__((vector_size(32), aligned(4)));
+typedef float F4 __attribute__((vector_size(16), aligned(4)));
 #define EMPC_LD8(ptr) (*reinterpret_cast<const F8*>(ptr))
 
 // d for one float block, in two interleaved partial sums (the error bound
@@ -284,6 +286,37 @@ EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p,
     }
   }
   return n;
+}
+
+
+// Lower bounds of the double values of the candidates' screen rows, from
+// the float screens' first block per group of eight (lead row 0, or the
+// region's first row): for candidates [from, to) (from a multiple of
+// eight, to - from <= kBatch), out[c - from] <= the value v the reference
+// computes for that row (out holds kBatch values).
+// The reject threshold is rho >= b + tol + e_d + E_f and |d~ - a'theta| <=
+// E_f, |v - (a'theta - b)| <= e_d (FilterRow), so v >= d~ - rho + tol; the
+// bound is lowered by its own rounding (relative 2^-50, plus 2^-1000).
+// Needs theta in the domain box (the float bound's M_i). A region without
+// rows: -inf.
+EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int stride,
+                                  int depth, const float* th, double tol, double* out) noexcept {
+  const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
+  for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
+    F8 d;
+    EMPC_FBLOCK_DOT(grp, p, th, d);
+    const F8 rho = EMPC_LD8(grp + kFLanes * (p + 1));
+    // (in double, four lanes at a time; all eight lanes are written: out
+    // has room up to the next multiple of eight, lanes past `to` unread)
+    for (int half = 0; half < 2; ++half) {
+      const V4 dv = __builtin_convertvector((F4{d[4 * half], d[4 * half + 1], d[4 * half + 2], d[4 * half + 3]}), V4);
+      const V4 rv = __builtin_convertvector((F4{rho[4 * half], rho[4 * half + 1], rho[4 * half + 2], rho[4 * half + 3]}), V4);
+      const V4 lo = (dv - rv) + tol;
+      const V4 mag = lo < 0 ? -lo : lo;
+      const V4 v = lo - (mag * 0x1p-50 + 0x1p-1000);
+      std::memcpy(out + (c0 - from) + 4 * half, &v, sizeof v);
+    }
+  }
 }
 
 
@@ -459,11 +492,30 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
       blocks_[b * stride_ + kLanes * p_ + k % kLanes] = std::numeric_limits<double>::infinity();
     }
   }
+  box_lo_.resize(p_);
+  box_hi_.resize(p_);
+  for (int i = 0; i < p_; ++i) {  // the bounds InDomain compares with, computed as it does
+    box_lo_[i] = t.domain_lb[i] - t.membership_tolerance;
+    box_hi_[i] = t.domain_ub[i] + t.membership_tolerance;
+  }
+  SetupFilter(t, filter);
+  // The double screens serve the lookups without the filter only (with it,
+  // Locate reads the float screens and Nearest bounds its screen rows from
+  // them: the copy would be a fifth of the locator's memory for nothing).
+  screen_begin_.clear();
+  screens_.clear();
+  screens_.shrink_to_fit();
+  if (!filter_) SetupDoubleScreens(t);
+  SetupBalls(t);  // (in the layout of the rows in use: after the filter)
+}
+
+// Leaf screens in double (the lookups without the filter).
+void RegionLocator::SetupDoubleScreens(const regions::Table& t) {
+  const std::int32_t F = t.num_leaves();
   // Leaf screens: lane l of block g of leaf f holds the first stored row of
   // candidate 4 g + l (lane 0 of the candidate's first block); a region
   // without rows gets 0' theta <= inf (always holds). Lanes past the last
   // candidate are never read.
-  const std::int32_t F = t.num_leaves();
   screen_begin_.assign(static_cast<std::size_t>(F) + 1, 0);
   for (std::int32_t f = 0; f < F; ++f) {
     const std::int32_t count = t.leaf_begin[f + 1] - t.leaf_begin[f];
@@ -496,14 +548,6 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
       }
     }
   }
-  box_lo_.resize(p_);
-  box_hi_.resize(p_);
-  for (int i = 0; i < p_; ++i) {  // the bounds InDomain compares with, computed as it does
-    box_lo_[i] = t.domain_lb[i] - t.membership_tolerance;
-    box_hi_[i] = t.domain_ub[i] + t.membership_tolerance;
-  }
-  SetupFilter(t, filter);
-  SetupBalls(t);  // (in the layout of the rows in use: after the filter)
 }
 
 // The interior balls' constants. A row value v_h = fl(s (a_h' theta - b_h))
@@ -928,16 +972,34 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
   // with the rows of the next few prefetched. (Evaluating the candidates
   // with the smallest screen values first, for an early tight bound, was
   // slower: the screen row is rarely a region's most violated one.)
+  // With the filter, the screen rows' values are bounded from below by the
+  // float screens (ScreenLowerF; skipping on the bound is as safe as on the
+  // value), for theta in the domain box; outside it every candidate is
+  // evaluated.
   const std::int32_t first = t.leaf_begin[leaf];
   const int count = t.leaf_begin[leaf + 1] - first;
-  const double* screen = screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_;
+  const bool lower = filter_ && InBox(theta);
+  float thf[kMaxFilterDim];
+  if (lower) ToFloat(theta, thf);
+  const float* fscreen =
+      filter_ ? fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * fstride_
+              : nullptr;
+  const double* screen =
+      filter_ ? nullptr : screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_;
   std::int32_t nearest = -1;
   double best = std::numeric_limits<double>::infinity();
   double row0[kBatch];
   for (int from = 0; from < count; from += kBatch) {
     const int to = std::min(count, from + kBatch);
-    ScreenValues(screen, from, to, p_, stride_, theta, row0);
-    if (tests) *tests += kLanes * ((to - from + kLanes - 1) / kLanes);
+    if (lower) {
+      ScreenLowerF(fscreen, from, to, p_, fstride_, screen_depth_, thf, t.membership_tolerance, row0);
+      if (tests) *tests += kFLanes * ((to - from + kFLanes - 1) / kFLanes);
+    } else if (!filter_) {
+      ScreenValues(screen, from, to, p_, stride_, theta, row0);
+      if (tests) *tests += kLanes * ((to - from + kLanes - 1) / kLanes);
+    } else {
+      std::fill(row0, row0 + (to - from), -std::numeric_limits<double>::infinity());
+    }
     int ahead = from;  // candidates before it had their rows prefetched (or were skipped)
     for (int c = from; c < to; ++c) {
       if (!(row0[c - from] < best)) continue;

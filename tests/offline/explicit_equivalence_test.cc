@@ -108,6 +108,17 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
         ASSERT_EQ(online::NearestCandidate(t, a.leaf, th.data(), nullptr),
                   loc.Nearest(a.leaf, th.data(), nullptr))
             << "point " << k;
+        ASSERT_EQ(online::NearestCandidate(t, a.leaf, th.data(), nullptr),
+                  exact.Nearest(a.leaf, th.data(), nullptr))
+            << "point " << k;
+        // Outside the domain box the float screens bound nothing: every
+        // candidate is evaluated, with the same answer.
+        Eigen::VectorXd out = th;
+        for (int i = 0; i < t.parameter_dim; ++i)
+          if (t.domain_ub[i] > t.domain_lb[i]) out(i) = t.domain_ub[i] + (t.domain_ub[i] - t.domain_lb[i]);
+        ASSERT_EQ(online::NearestCandidate(t, a.leaf, out.data(), nullptr),
+                  loc.Nearest(a.leaf, out.data(), nullptr))
+            << "point " << k << " moved outside the domain";
         ++misses;
       }
       continue;

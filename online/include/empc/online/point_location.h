@@ -16,11 +16,12 @@
 ///   region r holds theta  <=>  every v <= membership_tolerance.
 ///
 /// Per leaf it also keeps a screen: the first row of every candidate, four
-/// candidates per block, contiguous. Locate streams through it and gives the
-/// full test only to the candidates whose first row holds, with their rows
-/// prefetched a few candidates ahead: a leaf of thousands of candidates
-/// costs one sequential pass plus the survivors, instead of thousands of
-/// scattered region visits (the reference rejects the screened-out
+/// candidates per block, contiguous (in double only without the
+/// single-precision filter below, which has its own). Locate streams
+/// through it and gives the full test only to the candidates whose first
+/// row holds, with their rows prefetched a few candidates ahead: a leaf of
+/// thousands of candidates costs one sequential pass plus the survivors,
+/// instead of thousands of scattered region visits (the reference rejects the screened-out
 /// candidates at that same row, so the answer does not change).
 ///
 /// A candidate's screen row is its first lead row when the table has lead
@@ -54,7 +55,14 @@
 /// screens hold every lead row of a candidate, a block per lead row and
 /// group of eight candidates, read while a lane still passes; the first
 /// group is screened by its first row only. Nearest (the fallback's warm
-/// start) and MaxViolation (a diagnostic) stay on the double blocks.
+/// start) and MaxViolation (a diagnostic) take the maxima over the double
+/// blocks. With the filter the double copy of the screens is not kept
+/// (a fifth of the locator's memory): Nearest skips a candidate when a
+/// lower bound of its screen row's double value, from the float screen
+/// (d~ - rho + tol, point_location.cc, ScreenLowerF), already reaches the
+/// best so far, which is as safe as skipping on the value itself; the bound
+/// is within ~1e-6 relative of it, and the rows read per miss rose by
+/// 0-1.7 % on the default tables.
 ///
 /// Setup allocates; everything else is noexcept and allocation-free.
 
@@ -203,6 +211,7 @@ class RegionLocator {
   void PrefetchRegion(std::int32_t r, int blocks) const noexcept;
   // The single-precision filter: its blocks, one row's lane, the lookup.
   void SetupFilter(const regions::Table& t, bool wanted);
+  void SetupDoubleScreens(const regions::Table& t);  // (without the filter only)
   void SetupBalls(const regions::Table& t);
   bool FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane) const;
   bool HoldsFiltered(std::int32_t r, const double* theta, const float* thf,
@@ -232,6 +241,8 @@ class RegionLocator {
   std::vector<std::int32_t> block_begin_;  // R + 1, in blocks
   std::vector<double> blocks_;             // blocks x stride_
   std::vector<std::int32_t> row_index_;    // blocks x 4 signed indices (padding: kPadRow)
+  // Without the filter only (with it, the float screens serve Locate and
+  // Nearest):
   std::vector<std::int32_t> screen_begin_;  // leaves + 1, in blocks
   std::vector<double> screens_;             // per leaf: its candidates' first rows, 4 per block
   // The filter: 8 rows per block (p coefficients, alpha, rho), see the .cc.
