@@ -3,8 +3,8 @@
 // wrong-version or foreign bytes must give a regions::TableFileError, never
 // a crash, a sanitizer report or another exception; a table that loads must
 // be safe to evaluate (point location, law evaluation, controller set-up),
-// and the packed lookup (float filter on and off) and the interior balls
-// must agree with the reference on it.
+// and the packed lookup (float filter on and off), the nearest candidate
+// on a miss and the interior balls must agree with the reference on it.
 //
 // Each input is fed
 //   1. whole to DeserializeTable (header, version, checksum, payload), and
@@ -76,6 +76,17 @@ void Exercise(const regions::Table& t) {
         c.region != loc.region || c.leaf != loc.leaf || d.region != loc.region || d.leaf != loc.leaf) {
       std::fprintf(stderr, "table_loader_fuzzer: packed lookup disagrees with the reference\n");
       std::abort();
+    }
+    // On a miss, the fallback's warm start (the float screens' lower bounds
+    // with the filter, the double screens without, every candidate outside
+    // the box) must be the reference's nearest candidate.
+    if (loc.region < 0 && loc.leaf >= 0) {
+      const std::int32_t near = online::NearestCandidate(t, loc.leaf, theta.data(), nullptr);
+      if (packed.Nearest(loc.leaf, theta.data(), nullptr) != near ||
+          exact.Nearest(loc.leaf, theta.data(), nullptr) != near) {
+        std::fprintf(stderr, "table_loader_fuzzer: Nearest disagrees with the reference\n");
+        std::abort();
+      }
     }
     // The interior ball of the region found (or of the leaf's first
     // candidate): the same answer as Contains, and the points at 0.999 of
