@@ -296,7 +296,9 @@ EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p,
 // computes for that row (out holds kBatch values).
 // The reject threshold is rho >= b + tol + e_d + E_f and |d~ - a'theta| <=
 // E_f, |v - (a'theta - b)| <= e_d (FilterRow), so v >= d~ - rho + tol; the
-// bound is lowered by its own rounding (relative 2^-50, plus 2^-1000).
+// bound is lowered by its own rounding (two roundings, of at most 2^-53
+// (|dv - rv| + |lo|) <= 2^-53 (2 |lo| + tol): lowered by 2^-50 (|lo| +
+// tol) + 2^-1000).
 // Needs theta in the domain box (the float bound's M_i). A region without
 // rows: -inf.
 EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int stride,
@@ -312,7 +314,7 @@ EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, 
       const V4 dv = __builtin_convertvector((F4{d[4 * half], d[4 * half + 1], d[4 * half + 2], d[4 * half + 3]}), V4);
       const V4 rv = __builtin_convertvector((F4{rho[4 * half], rho[4 * half + 1], rho[4 * half + 2], rho[4 * half + 3]}), V4);
       const V4 lo = (dv - rv) + tol;
-      const V4 mag = lo < 0 ? -lo : lo;
+      const V4 mag = (lo < 0 ? -lo : lo) + tol;  // (|dv - rv| <= |lo| + tol)
       const V4 v = lo - (mag * 0x1p-50 + 0x1p-1000);
       std::memcpy(out + (c0 - from) + 4 * half, &v, sizeof v);
     }
