@@ -322,6 +322,41 @@ EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, 
 }
 
 
+// Nearest's maximum over a region's float blocks [0, count), pass 1: the
+// largest m = fl(d~ - rho) over the rows, lowered by its rounding
+// (m - 2^-21 |m| <= d~ - rho), stopping once it reaches thr (then returns
+// it: d~ - rho + tol >= thr + tol, so the region's largest violation does
+// too); padding lanes give -inf. *blocks: blocks read.
+EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, int stride, const float* th,
+                                float thr, int* blocks) noexcept {
+  const float ninf = -std::numeric_limits<float>::infinity();
+  F8 acc = F8{ninf, ninf, ninf, ninf, ninf, ninf, ninf, ninf};
+  for (int b = 0; b < count; ++b, blk += stride) {
+    F8 d;
+    EMPC_FBLOCK_DOT(blk, p, th, d);
+    const F8 m = d - EMPC_LD8(blk + kFLanes * (p + 1));
+    const F8 lo = m - (m < 0 ? -m : m) * 0x1p-21f;
+    acc = lo > acc ? lo : acc;
+    ++*blocks;
+    if (AnyLane(acc >= F8{thr, thr, thr, thr, thr, thr, thr, thr})) break;
+  }
+  float best = ninf;
+  for (int l = 0; l < kFLanes; ++l) best = acc[l] > best ? acc[l] : best;
+  return best;
+}
+
+// Pass 2: the lanes of block blk whose upper bound fl(d~ - alpha), raised by
+// its rounding, reaches lim (as bits): the rows that may attain the
+// maximum (d~ - alpha + tol >= v).
+EMPC_LOC_CLONES unsigned UpperReachesF(const float* blk, int p, const float* th, float lim) noexcept {
+  F8 d;
+  EMPC_FBLOCK_DOT(blk, p, th, d);
+  const F8 m = d - EMPC_LD8(blk + kFLanes * p);
+  const F8 hi = m + (m < 0 ? -m : m) * 0x1p-21f;
+  return LaneBits(hi >= F8{lim, lim, lim, lim, lim, lim, lim, lim});
+}
+
+
 // tree_normal_i' theta as the tree defines it (regions/table.h): four
 // partial sums, s_l over the components l, l + 4, l + 8, ... in that order,
 // then (s_0 + s_1) + (s_2 + s_3). Every lookup waits on one such sum per
@@ -470,6 +505,36 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
   table_ = &t;
   p_ = t.parameter_dim;
   stride_ = kLanes * (p_ + 1);
+  box_lo_.resize(p_);
+  box_hi_.resize(p_);
+  for (int i = 0; i < p_; ++i) {  // the bounds InDomain compares with, computed as it does
+    box_lo_[i] = t.domain_lb[i] - t.membership_tolerance;
+    box_hi_[i] = t.domain_ub[i] + t.membership_tolerance;
+  }
+  SetupFilter(t, filter);
+  // The double copies of the rows and screens serve the lookups without the
+  // filter only. With it, Locate and Contains read the float blocks and
+  // screens; Nearest bounds the rows from them and evaluates in double,
+  // from the table as the reference does, only the few rows that may
+  // attain a maximum; MaxViolation reads the table. (The two copies were
+  // 40 % of the locator's memory.)
+  block_begin_.clear();
+  blocks_.clear();
+  blocks_.shrink_to_fit();
+  row_index_.clear();
+  row_index_.shrink_to_fit();
+  screen_begin_.clear();
+  screens_.clear();
+  screens_.shrink_to_fit();
+  if (!filter_) {
+    SetupDoubleBlocks(t);
+    SetupDoubleScreens(t);
+  }
+  SetupBalls(t);  // (in the layout of the rows in use: after the filter)
+}
+
+// Region rows in double (the lookups without the filter).
+void RegionLocator::SetupDoubleBlocks(const regions::Table& t) {
   const std::int32_t R = t.num_regions();
   block_begin_.assign(static_cast<std::size_t>(R) + 1, 0);
   for (std::int32_t r = 0; r < R; ++r) {
@@ -494,21 +559,6 @@ void RegionLocator::Setup(const regions::Table& t, bool filter) {
       blocks_[b * stride_ + kLanes * p_ + k % kLanes] = std::numeric_limits<double>::infinity();
     }
   }
-  box_lo_.resize(p_);
-  box_hi_.resize(p_);
-  for (int i = 0; i < p_; ++i) {  // the bounds InDomain compares with, computed as it does
-    box_lo_[i] = t.domain_lb[i] - t.membership_tolerance;
-    box_hi_[i] = t.domain_ub[i] + t.membership_tolerance;
-  }
-  SetupFilter(t, filter);
-  // The double screens serve the lookups without the filter only (with it,
-  // Locate reads the float screens and Nearest bounds its screen rows from
-  // them: the copy would be a fifth of the locator's memory for nothing).
-  screen_begin_.clear();
-  screens_.clear();
-  screens_.shrink_to_fit();
-  if (!filter_) SetupDoubleScreens(t);
-  SetupBalls(t);  // (in the layout of the rows in use: after the filter)
 }
 
 // Leaf screens in double (the lookups without the filter).
@@ -962,6 +1012,48 @@ void RegionLocator::PrefetchFiltered(std::int32_t r) const noexcept {
   for (int off = 0; off < bytes; off += 64) __builtin_prefetch(rows + off);
 }
 
+// Region r's largest row value v_h (SignedViolation, the reference's) when
+// it is below `bound`, else a value >= bound, from the float blocks (theta
+// in the domain box, thf its floats). With FilterRow's thresholds,
+// d~_h - rho_h + tol <= v_h <= d~_h - alpha_h + tol. Pass 1 (MaxLowerF)
+// drops r once a row's lower bound reaches bound; otherwise the largest
+// lower bound Lmax <= max v_h, and the maximum is attained among the rows
+// whose upper bound reaches Lmax (UpperReachesF), evaluated in double.
+// Float thresholds are rounded outwards (an ulp beyond the double value).
+double RegionLocator::MaxViolationBelowF(std::int32_t r, const double* theta, const float* thf,
+                                         double bound, int* tests) const noexcept {
+  const regions::Table& t = *table_;
+  const double tol = t.membership_tolerance, inf = std::numeric_limits<double>::infinity();
+  const float finf = std::numeric_limits<float>::infinity();
+  const float* rows = fblocks_.data() + static_cast<std::size_t>(fblock_begin_[r]) * fstride_;
+  const int count = fblock_begin_[r + 1] - fblock_begin_[r];
+  // thr >= bound - tol (in float, one ulp up; +inf when bound is)
+  const double thr_d = bound - tol;
+  float thr = static_cast<float>(thr_d);
+  if (!(thr_d < 3e38)) thr = finf;
+  else thr = std::nextafter(static_cast<double>(thr) < thr_d ? std::nextafter(thr, finf) : thr, finf);
+  int blocks = 0;
+  const float lmax = MaxLowerF(rows, count, p_, fstride_, thf, thr, &blocks);
+  if (tests) *tests += kFLanes * blocks;
+  if (lmax >= thr) return bound;  // (cannot win: some row's value reaches bound)
+  if (count == 0) return -inf;    // (no rows: as the reference's maximum over none)
+  // Lmax - tol <= lmax (float, lowered); rows with fl(d~ - alpha) raised
+  // >= lim may attain the maximum; lim <= lmax (one ulp down).
+  const float lim = lmax > -finf ? std::nextafter(lmax, -finf) : lmax;
+  double worst = -inf;
+  for (int b = 0; b < count; ++b) {
+    for (unsigned m = UpperReachesF(rows + static_cast<std::size_t>(b) * fstride_, p_, thf, lim); m;
+         m &= m - 1) {
+      const int k = kFLanes * b + __builtin_ctz(m);
+      if (k >= t.region_begin[r + 1] - t.region_begin[r]) break;  // (padding lanes)
+      const double v = SignedViolation(t, t.region_halfspace[t.region_begin[r] + k], theta);
+      if (tests) ++*tests;
+      worst = v > worst ? v : worst;
+    }
+  }
+  return worst;
+}
+
 std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
                                     int* tests) const noexcept {
   if (!table_ || leaf < 0 || leaf >= table_->num_leaves()) return -1;
@@ -1006,10 +1098,25 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
     for (int c = from; c < to; ++c) {
       if (!(row0[c - from] < best)) continue;
       for (ahead = std::max(ahead, c + 1); ahead < to && ahead <= c + kPrefetchAhead; ++ahead)
-        if (row0[ahead - from] < best) PrefetchRegion(t.leaf_region[first + ahead], 1);
+        if (row0[ahead - from] < best) {
+          if (filter_) PrefetchFiltered(t.leaf_region[first + ahead]);
+          else PrefetchRegion(t.leaf_region[first + ahead], 1);
+        }
       const std::int32_t r = t.leaf_region[first + c];
-      const double worst = MaxValueBelow(RegionRows(r), RegionBlocks(r), p_, stride_, theta, best);
-      if (tests) *tests += kLanes * RegionBlocks(r);
+      double worst;
+      if (lower) {
+        worst = MaxViolationBelowF(r, theta, thf, best, tests);
+      } else if (filter_) {  // (theta outside the box: the reference's loop)
+        worst = -std::numeric_limits<double>::infinity();
+        for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1] && worst < best; ++j) {
+          const double v = SignedViolation(t, t.region_halfspace[j], theta);
+          worst = v > worst ? v : worst;
+          if (tests) ++*tests;
+        }
+      } else {
+        worst = MaxValueBelow(RegionRows(r), RegionBlocks(r), p_, stride_, theta, best);
+        if (tests) *tests += kLanes * RegionBlocks(r);
+      }
       if (worst < best) {
         best = worst;
         nearest = r;
@@ -1037,6 +1144,17 @@ double RegionLocator::MaxViolation(std::int32_t r, const double* theta,
                                    std::int32_t* argmax) const noexcept {
   *argmax = kPadRow;
   if (!table_ || r < 0 || r >= table_->num_regions()) return std::numeric_limits<double>::infinity();
+  if (filter_) {  // (no double blocks: the table's rows, the same sums)
+    double best = -std::numeric_limits<double>::infinity();
+    for (std::int32_t j = table_->region_begin[r]; j < table_->region_begin[r + 1]; ++j) {
+      const double v = SignedViolation(*table_, table_->region_halfspace[j], theta);
+      if (v > best) {
+        best = v;
+        *argmax = table_->region_halfspace[j];
+      }
+    }
+    return best;
+  }
   int where = -1;
   const double v = MaxValue(RegionRows(r), RegionBlocks(r), p_, stride_, theta, &where);
   if (where >= 0) *argmax = row_index_[static_cast<std::size_t>(block_begin_[r]) * kLanes + where];

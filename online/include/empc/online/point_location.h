@@ -211,6 +211,7 @@ class RegionLocator {
   void PrefetchRegion(std::int32_t r, int blocks) const noexcept;
   // The single-precision filter: its blocks, one row's lane, the lookup.
   void SetupFilter(const regions::Table& t, bool wanted);
+  void SetupDoubleBlocks(const regions::Table& t);   // (without the filter only)
   void SetupDoubleScreens(const regions::Table& t);  // (without the filter only)
   void SetupBalls(const regions::Table& t);
   bool FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane) const;
@@ -219,6 +220,8 @@ class RegionLocator {
   bool HoldsBall(std::int32_t r, const double* theta, const float* thf, double* rho) const noexcept;
   LocateResult LocateFiltered(const double* theta, LocateResult res, bool region_change) const noexcept;
   void PrefetchFiltered(std::int32_t r) const noexcept;
+  double MaxViolationBelowF(std::int32_t r, const double* theta, const float* thf, double bound,
+                            int* tests) const noexcept;
   bool InBox(const double* theta) const noexcept;  // InDomain, branch-free
   // The largest |theta_i| InBox lets through (the float bound's M_i).
   double BoxMagnitude(int i) const { return std::max(std::abs(box_lo_[i]), std::abs(box_hi_[i])); }
