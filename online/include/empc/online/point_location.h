@@ -10,7 +10,9 @@
 /// and a scattered load. RegionLocator copies, once at load, every region's
 /// rows (s a_h, s b_h) contiguously, four rows per block, transposed within
 /// the block (coefficient i of the four rows side by side), so that the
-/// membership test of a region is a short run of 4-wide multiply-adds:
+/// membership test of a region is a short run of 4-wide multiply-adds (in
+/// double as below without the single-precision filter; with it, in float,
+/// eight rows per block, see below):
 ///
 ///   block b: v = sum_i A_b[:, i] theta_i - c_b   (4 rows at once),
 ///   region r holds theta  <=>  every v <= membership_tolerance.
@@ -54,15 +56,21 @@
 /// counts them). So the filter changes the work, never the answer. The
 /// screens hold every lead row of a candidate, a block per lead row and
 /// group of eight candidates, read while a lane still passes; the first
-/// group is screened by its first row only. Nearest (the fallback's warm
-/// start) and MaxViolation (a diagnostic) take the maxima over the double
-/// blocks. With the filter the double copy of the screens is not kept
-/// (a fifth of the locator's memory): Nearest skips a candidate when a
-/// lower bound of its screen row's double value, from the float screen
-/// (d~ - rho + tol, point_location.cc, ScreenLowerF), already reaches the
-/// best so far, which is as safe as skipping on the value itself; the bound
-/// is within ~1e-6 relative of it, and the rows read per miss rose by
-/// 0-1.7 % on the default tables.
+/// group is screened by its first row only.
+///
+/// With the filter, no double copy of the rows or screens is kept (they
+/// were 40 % of the locator's memory). Nearest (the fallback's warm start)
+/// must still find the reference's candidate: the smallest largest double
+/// violation. It works on bounds from the float rows, d~ - rho + tol <= v
+/// <= d~ - alpha + tol (FilterRow's thresholds). A candidate is skipped
+/// when its screen row's lower bound already reaches the best so far
+/// (ScreenLowerF), and dropped once one of its rows' does (MaxLowerF);
+/// otherwise its maximum lies among the rows whose upper bound reaches the
+/// largest lower bound, which are evaluated in double from the table
+/// (UpperReachesF). Skipping or dropping on a lower bound is as safe as on
+/// the value, so the answer is the reference's. Outside the domain box,
+/// where the float bound does not hold, and for MaxViolation (a
+/// diagnostic), the table's rows are read as the reference reads them.
 ///
 /// Setup allocates; everything else is noexcept and allocation-free.
 
@@ -125,8 +133,9 @@ class RegionLocator {
  public:
   /// Packs the regions of t, which must be valid (Table::Validate() == "")
   /// and outlive the locator. `filter` false: no single-precision filter
-  /// (the double blocks only: less memory, slower lookups; the answers are
-  /// the same either way).
+  /// (the double blocks and one-row double screens instead of the float
+  /// ones with all lead rows: slower lookups, 73-87 % of the memory on the
+  /// default tables; the answers are the same either way).
   void Setup(const regions::Table& t, bool filter = true);
   bool ready() const { return table_ != nullptr; }
 
