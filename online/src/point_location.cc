@@ -1037,8 +1037,9 @@ double RegionLocator::MaxViolationBelowF(std::int32_t r, const double* theta, co
   if (tests) *tests += kFLanes * blocks;
   if (lmax >= thr) return bound;  // (cannot win: some row's value reaches bound)
   if (count == 0) return -inf;    // (no rows: as the reference's maximum over none)
-  // Lmax - tol <= lmax (float, lowered); rows with fl(d~ - alpha) raised
-  // >= lim may attain the maximum; lim <= lmax (one ulp down).
+  // lmax <= max_h (d~_h - rho_h) <= max_h v_h - tol, and the row attaining
+  // max_h v_h has d~ - alpha >= v - tol >= lmax: its fl(d~ - alpha), raised,
+  // reaches lim (one ulp below lmax). Only such rows are evaluated.
   const float lim = lmax > -finf ? std::nextafter(lmax, -finf) : lmax;
   double worst = -inf;
   for (int b = 0; b < count; ++b) {
