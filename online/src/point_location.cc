@@ -1069,13 +1069,14 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
   // slower: the screen row is rarely a region's most violated one.)
   // With the filter, the screen rows' values are bounded from below by the
   // float screens (ScreenLowerF; skipping on the bound is as safe as on the
-  // value), for theta in the domain box; outside it every candidate is
-  // evaluated.
+  // value) and the regions' maxima come from the float blocks
+  // (MaxViolationBelowF), for theta in the domain box; outside it the float
+  // bound does not hold, and the reference itself answers.
+  if (filter_ && !InBox(theta)) return NearestCandidate(t, leaf, theta, tests);
   const std::int32_t first = t.leaf_begin[leaf];
   const int count = t.leaf_begin[leaf + 1] - first;
-  const bool lower = filter_ && InBox(theta);
   float thf[kMaxFilterDim];
-  if (lower) ToFloat(theta, thf);
+  if (filter_) ToFloat(theta, thf);
   const float* fscreen =
       filter_ ? fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * fstride_
               : nullptr;
@@ -1086,14 +1087,12 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
   double row0[kBatch];
   for (int from = 0; from < count; from += kBatch) {
     const int to = std::min(count, from + kBatch);
-    if (lower) {
+    if (filter_) {
       ScreenLowerF(fscreen, from, to, p_, fstride_, screen_depth_, thf, t.membership_tolerance, row0);
       if (tests) *tests += kFLanes * ((to - from + kFLanes - 1) / kFLanes);
-    } else if (!filter_) {
+    } else {
       ScreenValues(screen, from, to, p_, stride_, theta, row0);
       if (tests) *tests += kLanes * ((to - from + kLanes - 1) / kLanes);
-    } else {
-      std::fill(row0, row0 + (to - from), -std::numeric_limits<double>::infinity());
     }
     int ahead = from;  // candidates before it had their rows prefetched (or were skipped)
     for (int c = from; c < to; ++c) {
@@ -1105,15 +1104,8 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
         }
       const std::int32_t r = t.leaf_region[first + c];
       double worst;
-      if (lower) {
+      if (filter_) {
         worst = MaxViolationBelowF(r, theta, thf, best, tests);
-      } else if (filter_) {  // (theta outside the box: the reference's loop)
-        worst = -std::numeric_limits<double>::infinity();
-        for (std::int32_t j = t.region_begin[r]; j < t.region_begin[r + 1] && worst < best; ++j) {
-          const double v = SignedViolation(t, t.region_halfspace[j], theta);
-          worst = v > worst ? v : worst;
-          if (tests) ++*tests;
-        }
       } else {
         worst = MaxValueBelow(RegionRows(r), RegionBlocks(r), p_, stride_, theta, best);
         if (tests) *tests += kLanes * RegionBlocks(r);
