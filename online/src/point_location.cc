@@ -294,12 +294,12 @@ EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p,
 // region's first row): for candidates [from, to) (from a multiple of
 // eight, to - from <= kBatch), out[c - from] <= the value v the reference
 // computes for that row (out holds kBatch values).
-// The reject threshold is rho >= b + tol + e_d + E_f and |d~ - a'theta| <=
-// E_f, |v - (a'theta - b)| <= e_d (FilterRow), so v >= d~ - rho + tol; the
+// FilterRow's reject threshold rho bounds the float sum's error, so v >=
+// d~ - rho + tol (its derivation is there); the
 // bound is lowered by its own rounding (two roundings, of at most 2^-53
 // (|dv - rv| + |lo|) <= 2^-53 (2 |lo| + tol): lowered by 2^-50 (|lo| +
 // tol) + 2^-1000).
-// Needs theta in the domain box (the float bound's M_i). A region without
+// Needs theta in the domain box (where the float bound holds). A region without
 // rows: -inf.
 EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int stride,
                                   int depth, const float* th, double tol, double* out) noexcept {
@@ -733,42 +733,58 @@ bool RegionLocator::InBox(const double* theta) const noexcept {
   return ok;
 }
 
+// The filter's coordinates: x~_i = fl(fl(theta_i - c_i)), c the domain
+// box's centre (FilterRow).
 void RegionLocator::ToFloat(const double* theta, float* thf) const noexcept {
-  for (int i = 0; i < p_; ++i) thf[i] = static_cast<float>(theta[i]);
+  for (int i = 0; i < p_; ++i) thf[i] = static_cast<float>(theta[i] - fcentre_[i]);
 }
 
-// The filter's bound. theta passed InBox, so |theta_i| <= M_i = max(|box_lo_i|,
-// |box_hi_i|) (BoxMagnitude). With u = 2^-24, a~ = fl(a), theta~ = fl(theta) and d~ the float
-// sum, |d~ - a'theta| <= E_f = 2 ((g_p (1 + u)^2 + 2u + u^2) S + 2^-149 (sum
-// |a_i| + sum M_i + 2p + 2)), S = sum |a_i| M_i, g_p = p u / (1 - p u) (the
-// dot-product bound, Higham, Accuracy and Stability of Numerical
-// Algorithms, 3.1; the 2^-149 terms cover gradual underflow of the inputs
-// and of each operation; the factor 2 covers the cross terms and the
-// rounding of the thresholds below). The double value the reference
-// compares, v, is within e_d = 2 (p + 1) 2^-53 (S + |b|) of a'theta - b. So
-//   d~ <= alpha = round_down(b + tol - e_d - E_f)  =>  v <= tol (holds),
-//   d~ >  rho   = round_up(b + tol + e_d + E_f)    =>  v >  tol (fails).
+// The filter's bound. The float sum runs in coordinates centred on the
+// domain box, x = theta - c: a'theta - b = a'x - B with B = b - a'c. theta
+// passed InBox, so |x_i| <= m_i (fhalf_, the box's half-width plus tol,
+// rounded up; a fixed component, lb = ub = c_i, has m_i = tol, so it adds
+// almost nothing to the error and its two domain rows, which every region
+// of cases 2 and 3 has, are decided in float instead of in double). With
+// u = 2^-24, x~_i = fl(fl(theta_i - c_i)) = x_i (1 + e), |e| <= u_x = u +
+// 2^-53 + 2^-77, a~ = fl(a) and d~ the float sum, |d~ - a'x| <= E_f =
+// 2 ((g_p (1 + u_x)^2 + 2 u_x + u_x^2) S' + 2^-149 (sum |a_i| + sum m_i +
+// 2p + 2)), S' = sum |a_i| m_i, g_p = p u / (1 - p u) (the dot-product
+// bound, Higham, Accuracy and Stability of Numerical Algorithms, 3.1; the
+// 2^-149 terms cover gradual underflow of the inputs and of each
+// operation; the factor 2 covers the cross terms). B~ = fl(b - sum a_i c_i)
+// is within e_c = 2 (p + 5) 2^-53 (|b| + sum |a_i c_i| + tol) of B, which
+// also covers the rounding of the thresholds below. The double value the
+// reference compares, v, is within e_d = 2 (p + 1) 2^-53 (S + |b|) of
+// a'theta - b, S = sum |a_i| M_i (M_i = max |theta_i|, BoxMagnitude). So
+//   d~ <= alpha = round_down(B~ + tol - e_d - E_f - e_c)  =>  v <= tol (holds),
+//   d~ >  rho   = round_up(B~ + tol + e_d + E_f + e_c)    =>  v >  tol (fails),
+// and d~ - rho + tol <= v <= d~ - alpha + tol (Nearest's bounds).
 // False when a magnitude is too large for floats (then no filter).
 bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane) const {
   constexpr double u = 0x1p-24, tiny = 0x1p-149;
+  constexpr double ux = u + 0x1p-53 + 0x1p-77;
   const std::int32_t h = s >= 0 ? s : ~s;
   const double sign = s >= 0 ? 1.0 : -1.0;
   const double b = sign * t.halfspace_offset[h];
-  double S = 0, sum_a = 0, sum_m = 0;
+  double S = 0, Sx = 0, sum_a = 0, sum_m = 0, B = b, sum_c = 0;
   for (int i = 0; i < p_; ++i) {
     const double a = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
     if (!(std::abs(a) <= 1e30)) return false;
     blk[kFLanes * i + lane] = static_cast<float>(a);
     S += std::abs(a) * BoxMagnitude(i);
+    Sx += std::abs(a) * fhalf_[i];
     sum_a += std::abs(a);
-    sum_m += BoxMagnitude(i);
+    sum_m += fhalf_[i];
+    B -= a * fcentre_[i];
+    sum_c += std::abs(a * fcentre_[i]);
   }
-  if (!(S + std::abs(b) <= 1e35)) return false;
+  if (!(S + std::abs(b) <= 1e35) || !(sum_c <= 1e35)) return false;
   const double gp = p_ * u / (1 - p_ * u);
-  const double Ef = 2 * ((gp * (1 + u) * (1 + u) + 2 * u + u * u) * S + tiny * (sum_a + sum_m + 2 * p_ + 2));
+  const double Ef = 2 * ((gp * (1 + ux) * (1 + ux) + 2 * ux + ux * ux) * Sx + tiny * (sum_a + sum_m + 2 * p_ + 2));
   const double ed = 2 * (p_ + 1) * 0x1p-53 * (S + std::abs(b));
   const double tol = t.membership_tolerance;
-  const double lo = b + tol - ed - Ef, hi = b + tol + ed + Ef;
+  const double ec = 2 * (p_ + 5) * 0x1p-53 * (std::abs(b) + sum_c + tol);
+  const double lo = B + tol - ed - Ef - ec, hi = B + tol + ed + Ef + ec;
   float alpha = static_cast<float>(lo), rho = static_cast<float>(hi);
   if (static_cast<double>(alpha) > lo) alpha = std::nextafter(alpha, -std::numeric_limits<float>::infinity());
   if (static_cast<double>(rho) < hi) rho = std::nextafter(rho, std::numeric_limits<float>::infinity());
@@ -787,6 +803,17 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
   if (!wanted || p_ > kMaxFilterDim) return;
   for (int i = 0; i < p_; ++i)
     if (!(BoxMagnitude(i) <= 1e30)) return;  // too large for floats: the double path only
+  // The centre c (exactly lb = ub on a fixed component) and the half-widths
+  // m_i >= max |theta_i - c_i| over the box, rounded up.
+  fcentre_.assign(p_, 0.0);
+  fhalf_.assign(p_, 0.0);
+  for (int i = 0; i < p_; ++i) {
+    const double lb = t.domain_lb[i], ub = t.domain_ub[i];
+    fcentre_[i] = lb == ub ? lb : lb + 0.5 * (ub - lb);
+    const double m = std::max(fcentre_[i] - box_lo_[i], box_hi_[i] - fcentre_[i]);
+    fhalf_[i] = m * (1 + 0x1p-50) + 0x1p-1000;
+    if (!(fhalf_[i] <= 1e30)) return;
+  }
   const float inf = std::numeric_limits<float>::infinity();
   const std::int32_t R = t.num_regions();
   fblock_begin_.assign(static_cast<std::size_t>(R) + 1, 0);

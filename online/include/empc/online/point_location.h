@@ -53,7 +53,11 @@
 /// - E holds for the double test too, one above b + tol + E fails for it
 /// too, and a row in between (theta within E, ~1e-6 relative, of the row's
 /// boundary) is re-tested in double exactly as above (exact_rechecks
-/// counts them). So the filter changes the work, never the answer. The
+/// counts them). The float sums run in coordinates centred on the domain
+/// box, so E scales with the box's half-widths, and a fixed component (lb
+/// = ub) adds nothing: its two domain rows, in every region of a table
+/// with a held reference, are decided in float. So the filter changes the
+/// work, never the answer. The
 /// screens hold every lead row of a candidate, a block per lead row and
 /// group of eight candidates, read while a lane still passes; the first
 /// group is screened by its first row only.
@@ -260,6 +264,7 @@ class RegionLocator {
   // The filter: 8 rows per block (p coefficients, alpha, rho), see the .cc.
   bool filter_ = false;
   int fstride_ = 0;                          // floats per block: 8 (p + 2)
+  std::vector<double> fcentre_, fhalf_;      // the float coordinates' origin c, |theta - c| <= fhalf_
   std::vector<std::int32_t> fblock_begin_;   // R + 1, in 8-row blocks
   std::vector<float> fblocks_;
   std::vector<std::int32_t> fscreen_begin_;  // leaves + 1
