@@ -1005,6 +1005,14 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
   const int count = t.leaf_begin[res.leaf + 1] - first;
   const float* screen =
       fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[res.leaf]) * screen_depth_ * fstride_;
+  // A stateless lookup tests the first candidate (the one that most often
+  // holds in the leaf's cell) before any screen.
+  const bool first_tested = !region_change && count > 0;
+  if (first_tested && HoldsFiltered(t.leaf_region[first], theta, thf, &res)) {
+    res.region = t.leaf_region[first];
+    res.law = t.region_law[res.region];
+    return res;
+  }
   int passed[kBatch];
   for (int from = 0; from < count;) {
     // Batches grow geometrically (8, 8, 16, 32, ... kBatch): a hit at
@@ -1021,6 +1029,7 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
     for (int k = 0; k < n; ++k) {
       const std::int32_t c = first + passed[k];
       if (k + kPrefetchAhead < n) PrefetchFiltered(t.leaf_region[first + passed[k + kPrefetchAhead]]);
+      if (passed[k] == 0 && first_tested) continue;
       const std::int32_t r = t.leaf_region[c];
       if (HoldsFiltered(r, theta, thf, &res)) {
         res.region = r;
