@@ -289,53 +289,68 @@ EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p,
 }
 
 
-// Lower bounds of the double values of the candidates' screen rows, from
-// the float screens' first block per group of eight (lead row 0, or the
-// region's first row): for candidates [from, to) (from a multiple of
-// eight, to - from <= kBatch), out[c - from] <= the value v the reference
-// computes for that row (out holds kBatch values).
-// FilterRow's reject threshold rho bounds the float sum's error, so v >=
-// d~ - rho + tol (its derivation is there); the
-// bound is lowered by its own rounding (two roundings, of at most 2^-53
-// (|dv - rv| + |lo|) <= 2^-53 (2 |lo| + tol): lowered by 2^-50 (|lo| +
-// tol) + 2^-1000).
-// Needs theta in the domain box (where the float bound holds). A region without
-// rows: -inf.
+// Nearest's bounds on a row's double value v from its float sum d~ (theta
+// in the domain box, where the float bound holds): with FilterRow's
+// thresholds, d~ - rho + tol <= v <= d~ - alpha + tol. In float,
+// m = fl(d~ - t) is within 2^-24 |m| of d~ - t (exact when it is
+// subnormal), so m - 2^-21 |m| <= d~ - rho and m + 2^-21 |m| >= d~ - alpha
+// (each rounded once more, still on the right side). The bounds leave out
+// the + tol: a row's v reaches a value x when its lower bound reaches
+// FloatAtLeast(x - tol) (below).
+// (Results through a pointer: no vector return, whose ABI depends on the
+// target clone; inlined into each clone.)
+inline void LowerBoundF(const float* blk, int p, const float* th, F8* lo) noexcept {
+  F8 d;
+  EMPC_FBLOCK_DOT(blk, p, th, d);
+  const F8 m = d - EMPC_LD8(blk + kFLanes * (p + 1));
+  *lo = m - (m < 0 ? -m : m) * 0x1p-21f;
+}
+inline void UpperBoundF(const float* blk, int p, const float* th, F8* hi) noexcept {
+  F8 d;
+  EMPC_FBLOCK_DOT(blk, p, th, d);
+  const F8 m = d - EMPC_LD8(blk + kFLanes * p);
+  *hi = m + (m < 0 ? -m : m) * 0x1p-21f;
+}
+
+// The smallest float >= x, one ulp further up (+inf when x is beyond the
+// floats, or +inf): a lower bound from LowerBoundF that reaches it shows v
+// >= x + tol.
+inline float FloatAtLeast(double x) noexcept {
+  const float inf = std::numeric_limits<float>::infinity();
+  if (!(x < 3e38)) return inf;
+  float f = static_cast<float>(x);
+  if (static_cast<double>(f) < x) f = std::nextafter(f, inf);
+  return std::nextafter(f, inf);
+}
+
+// LowerBoundF of the candidates' screen rows, from the float screens' first
+// block per group of eight (lead row 0, or the region's first row): for
+// candidates [from, to) (from a multiple of eight, to - from <= kBatch),
+// out[c - from] (all eight lanes of a group are written: out has room up to
+// the next multiple of eight, lanes past `to` unread). A region without
+// rows: -inf (a padding lane).
 EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int stride,
-                                  int depth, const float* th, double tol, double* out) noexcept {
+                                  int depth, const float* th, float* out) noexcept {
   const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
   for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
-    F8 d;
-    EMPC_FBLOCK_DOT(grp, p, th, d);
-    const F8 rho = EMPC_LD8(grp + kFLanes * (p + 1));
-    // (in double, four lanes at a time; all eight lanes are written: out
-    // has room up to the next multiple of eight, lanes past `to` unread)
-    for (int half = 0; half < 2; ++half) {
-      const V4 dv = __builtin_convertvector((F4{d[4 * half], d[4 * half + 1], d[4 * half + 2], d[4 * half + 3]}), V4);
-      const V4 rv = __builtin_convertvector((F4{rho[4 * half], rho[4 * half + 1], rho[4 * half + 2], rho[4 * half + 3]}), V4);
-      const V4 lo = (dv - rv) + tol;
-      const V4 mag = (lo < 0 ? -lo : lo) + tol;  // (|dv - rv| <= |lo| + tol)
-      const V4 v = lo - (mag * 0x1p-50 + 0x1p-1000);
-      std::memcpy(out + (c0 - from) + 4 * half, &v, sizeof v);
-    }
+    F8 lo;
+    LowerBoundF(grp, p, th, &lo);
+    std::memcpy(out + (c0 - from), &lo, sizeof lo);
   }
 }
 
-
 // Nearest's maximum over a region's float blocks [0, count), pass 1: the
-// largest m = fl(d~ - rho) over the rows, lowered by its rounding
-// (m - 2^-21 |m| <= d~ - rho), stopping once it reaches thr (then returns
-// it: d~ - rho + tol >= thr + tol, so the region's largest violation does
-// too); padding lanes give -inf. *blocks: blocks read.
+// largest LowerBoundF over the rows, stopping once it reaches thr (then
+// returns it: with thr = FloatAtLeast(bound - tol) some row's v, so the
+// region's largest, reaches bound); padding lanes give -inf. *blocks:
+// blocks read.
 EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, int stride, const float* th,
                                 float thr, int* blocks) noexcept {
   const float ninf = -std::numeric_limits<float>::infinity();
   F8 acc = F8{ninf, ninf, ninf, ninf, ninf, ninf, ninf, ninf};
   for (int b = 0; b < count; ++b, blk += stride) {
-    F8 d;
-    EMPC_FBLOCK_DOT(blk, p, th, d);
-    const F8 m = d - EMPC_LD8(blk + kFLanes * (p + 1));
-    const F8 lo = m - (m < 0 ? -m : m) * 0x1p-21f;
+    F8 lo;
+    LowerBoundF(blk, p, th, &lo);
     acc = lo > acc ? lo : acc;
     ++*blocks;
     if (AnyLane(acc >= F8{thr, thr, thr, thr, thr, thr, thr, thr})) break;
@@ -345,14 +360,11 @@ EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, int stride, 
   return best;
 }
 
-// Pass 2: the lanes of block blk whose upper bound fl(d~ - alpha), raised by
-// its rounding, reaches lim (as bits): the rows that may attain the
-// maximum (d~ - alpha + tol >= v).
+// Pass 2: the lanes of block blk whose UpperBoundF reaches lim (as bits):
+// the rows that may attain the maximum.
 EMPC_LOC_CLONES unsigned UpperReachesF(const float* blk, int p, const float* th, float lim) noexcept {
-  F8 d;
-  EMPC_FBLOCK_DOT(blk, p, th, d);
-  const F8 m = d - EMPC_LD8(blk + kFLanes * p);
-  const F8 hi = m + (m < 0 ? -m : m) * 0x1p-21f;
+  F8 hi;
+  UpperBoundF(blk, p, th, &hi);
   return LaneBits(hi >= F8{lim, lim, lim, lim, lim, lim, lim, lim});
 }
 
@@ -1059,23 +1071,19 @@ void RegionLocator::PrefetchFiltered(std::int32_t r) const noexcept {
 double RegionLocator::MaxViolationBelowF(std::int32_t r, const double* theta, const float* thf,
                                          double bound, int* tests) const noexcept {
   const regions::Table& t = *table_;
-  const double tol = t.membership_tolerance, inf = std::numeric_limits<double>::infinity();
+  const double inf = std::numeric_limits<double>::infinity();
   const float finf = std::numeric_limits<float>::infinity();
   const float* rows = fblocks_.data() + static_cast<std::size_t>(fblock_begin_[r]) * fstride_;
   const int count = fblock_begin_[r + 1] - fblock_begin_[r];
-  // thr >= bound - tol (in float, one ulp up; +inf when bound is)
-  const double thr_d = bound - tol;
-  float thr = static_cast<float>(thr_d);
-  if (!(thr_d < 3e38)) thr = finf;
-  else thr = std::nextafter(static_cast<double>(thr) < thr_d ? std::nextafter(thr, finf) : thr, finf);
+  const float thr = FloatAtLeast(bound - t.membership_tolerance);
   int blocks = 0;
   const float lmax = MaxLowerF(rows, count, p_, fstride_, thf, thr, &blocks);
   if (tests) *tests += kFLanes * blocks;
   if (lmax >= thr) return bound;  // (cannot win: some row's value reaches bound)
   if (count == 0) return -inf;    // (no rows: as the reference's maximum over none)
   // lmax <= max_h (d~_h - rho_h) <= max_h v_h - tol, and the row attaining
-  // max_h v_h has d~ - alpha >= v - tol >= lmax: its fl(d~ - alpha), raised,
-  // reaches lim (one ulp below lmax). Only such rows are evaluated.
+  // max_h v_h has d~ - alpha >= v - tol >= lmax: its UpperBoundF reaches
+  // lim (one ulp below lmax). Only such rows are evaluated.
   const float lim = lmax > -finf ? std::nextafter(lmax, -finf) : lmax;
   double worst = -inf;
   for (int b = 0; b < count; ++b) {
@@ -1120,11 +1128,17 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
       filter_ ? nullptr : screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_;
   std::int32_t nearest = -1;
   double best = std::numeric_limits<double>::infinity();
+  // A candidate whose screen value row0 reaches skip cannot win: skip is
+  // best (double screen values) or FloatAtLeast(best - tol) (the float
+  // screens' LowerBoundF, which reaches it only when the value reaches best).
+  double skip = best;
   double row0[kBatch];
+  float row0f[kBatch];
   for (int from = 0; from < count; from += kBatch) {
     const int to = std::min(count, from + kBatch);
     if (filter_) {
-      ScreenLowerF(fscreen, from, to, p_, fstride_, screen_depth_, thf, t.membership_tolerance, row0);
+      ScreenLowerF(fscreen, from, to, p_, fstride_, screen_depth_, thf, row0f);
+      std::copy(row0f, row0f + (to - from), row0);  // (exact)
       if (tests) *tests += kFLanes * ((to - from + kFLanes - 1) / kFLanes);
     } else {
       ScreenValues(screen, from, to, p_, stride_, theta, row0);
@@ -1132,9 +1146,9 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
     }
     int ahead = from;  // candidates before it had their rows prefetched (or were skipped)
     for (int c = from; c < to; ++c) {
-      if (!(row0[c - from] < best)) continue;
+      if (!(row0[c - from] < skip)) continue;
       for (ahead = std::max(ahead, c + 1); ahead < to && ahead <= c + kPrefetchAhead; ++ahead)
-        if (row0[ahead - from] < best) {
+        if (row0[ahead - from] < skip) {
           if (filter_) PrefetchFiltered(t.leaf_region[first + ahead]);
           else PrefetchRegion(t.leaf_region[first + ahead], 1);
         }
@@ -1149,6 +1163,7 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
       if (worst < best) {
         best = worst;
         nearest = r;
+        skip = filter_ ? FloatAtLeast(best - t.membership_tolerance) : best;
       }
     }
   }
