@@ -194,8 +194,21 @@ inline unsigned LaneBits(const I8& m) noexcept {
 // for sure, 0 at the first block with a lane that fails for sure, 2 at the
 // first block with undecided lanes (none failing): *undecided = their bits.
 // *at = the block it stopped at (count when 1).
-EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, int stride,
-                                const float* th, int* at, unsigned* undecided) noexcept {
+// The float kernels are written once as templates on P, the parameter
+// dimension when known at compile time (P = 10: the TRMS tables' theta =
+// (x, sigma, r)), and each clone holds both instantiations. With p known,
+// the compiler keeps theta's p broadcasts in registers across the blocks
+// instead of reloading them per block: a hit's full region test of
+// paper-case1 took 66-73 ns instead of 106-114 ns (throughput, 2 000
+// points). P = 0: p and stride as passed (stride is always 8 (p + 2)).
+#define EMPC_P10_DISPATCH(fn, ...) (p == 10 ? fn<10>(__VA_ARGS__) : fn<0>(__VA_ARGS__))
+
+template <int P>
+__attribute__((always_inline)) inline int TestBlocksFT(const float* blk, int from, int count,
+                                                       int p_dyn, int stride_dyn, const float* th,
+                                                       int* at, unsigned* undecided) noexcept {
+  const int p = P > 0 ? P : p_dyn;
+  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
   // The first block alone (a wrong candidate usually fails there), then
   // groups of up to four with one test of the lanes not held for sure; a
   // group with such a lane is gone through again block by block.
@@ -225,6 +238,10 @@ EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, in
   *at = count;
   return 1;
 }
+EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, int stride,
+                                const float* th, int* at, unsigned* undecided) noexcept {
+  return EMPC_P10_DISPATCH(TestBlocksFT, blk, from, count, p, stride, th, at, undecided);
+}
 
 // The interior ball's radius in float (ContainsWithBall with the filter):
 // as TestBlocksF, block by block, and for every lane held for sure (d <=
@@ -233,9 +250,13 @@ EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, in
 // q). Sound because |d - a'theta| <= E_f and alpha <= b + tol - e_d - E_f
 // (FilterRow): a'theta' <= d + E_f + |W a| |W^-1 (theta' - theta)| stays
 // below b + tol - e_d, so the double test holds at theta'.
-EMPC_LOC_CLONES int BallBlocksF(const float* blk, const float* inv, int from, int count, int p,
-                                int stride, const float* th, float* rho, int* at,
-                                unsigned* undecided) noexcept {
+template <int P>
+__attribute__((always_inline)) inline int BallBlocksFT(const float* blk, const float* inv, int from,
+                                                       int count, int p_dyn, int stride_dyn,
+                                                       const float* th, float* rho, int* at,
+                                                       unsigned* undecided) noexcept {
+  const int p = P > 0 ? P : p_dyn;
+  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
   const float inf = std::numeric_limits<float>::infinity();
   F8 acc = F8{inf, inf, inf, inf, inf, inf, inf, inf};
   int status = 1;
@@ -258,15 +279,24 @@ EMPC_LOC_CLONES int BallBlocksF(const float* blk, const float* inv, int from, in
   for (int l = 0; l < kFLanes; ++l) *rho = acc[l] < *rho ? acc[l] : *rho;
   return status;
 }
+EMPC_LOC_CLONES int BallBlocksF(const float* blk, const float* inv, int from, int count, int p,
+                                int stride, const float* th, float* rho, int* at,
+                                unsigned* undecided) noexcept {
+  return EMPC_P10_DISPATCH(BallBlocksFT, blk, inv, from, count, p, stride, th, rho, at, undecided);
+}
 
 // Candidates [from, to) (from a multiple of eight) that no screen row of
 // theirs fails for sure, in order, into out; returns how many. Each group of
 // eight candidates has `depth` screen blocks in a row (group stride:
 // depth blocks), the first `use` of which are read, the next only while a
 // lane still passes; *blocks counts the blocks read.
-EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p, int stride,
-                                   int depth, int use, const float* th, int* out,
-                                   int* blocks) noexcept {
+template <int P>
+__attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, int from, int to,
+                                                          int p_dyn, int stride_dyn, int depth,
+                                                          int use, const float* th, int* out,
+                                                          int* blocks) noexcept {
+  const int p = P > 0 ? P : p_dyn;
+  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
   int n = 0;
   const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
   for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
@@ -286,6 +316,11 @@ EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p,
     }
   }
   return n;
+}
+EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p, int stride,
+                                   int depth, int use, const float* th, int* out,
+                                   int* blocks) noexcept {
+  return EMPC_P10_DISPATCH(ScreenPassingFT, screen, from, to, p, stride, depth, use, th, out, blocks);
 }
 
 
