@@ -201,6 +201,7 @@ inline unsigned LaneBits(const I8& m) noexcept {
 // instead of reloading them per block: a hit's full region test of
 // paper-case1 took 66-73 ns instead of 106-114 ns (throughput, 2 000
 // points). P = 0: p and stride as passed (stride is always 8 (p + 2)).
+// The dispatch reads the calling kernel's own p.
 #define EMPC_P10_DISPATCH(fn, ...) (p == 10 ? fn<10>(__VA_ARGS__) : fn<0>(__VA_ARGS__))
 
 template <int P>
@@ -334,22 +335,25 @@ EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p,
 // FloatAtLeast(x - tol) (below).
 // (Results through a pointer: no vector return, whose ABI depends on the
 // target clone; inlined into each clone.)
-inline void LowerBoundF(const float* blk, int p, const float* th, F8* lo) noexcept {
+__attribute__((always_inline)) inline void LowerBoundF(const float* blk, int p, const float* th,
+                                                      F8* lo) noexcept {
   F8 d;
   EMPC_FBLOCK_DOT(blk, p, th, d);
   const F8 m = d - EMPC_LD8(blk + kFLanes * (p + 1));
   *lo = m - (m < 0 ? -m : m) * 0x1p-21f;
 }
-inline void UpperBoundF(const float* blk, int p, const float* th, F8* hi) noexcept {
+__attribute__((always_inline)) inline void UpperBoundF(const float* blk, int p, const float* th,
+                                                      F8* hi) noexcept {
   F8 d;
   EMPC_FBLOCK_DOT(blk, p, th, d);
   const F8 m = d - EMPC_LD8(blk + kFLanes * p);
   *hi = m + (m < 0 ? -m : m) * 0x1p-21f;
 }
 
-// The smallest float >= x, one ulp further up (+inf when x is beyond the
-// floats, or +inf): a lower bound from LowerBoundF that reaches it shows v
-// >= x + tol.
+// A float threshold above x: the smallest float >= x, one ulp further up
+// (the ulp covers the rounding of x itself, computed in double by the
+// caller, e.g. best - tol); +inf when x is +inf or beyond the floats. A
+// lower bound from LowerBoundF that reaches it shows v >= x + tol.
 inline float FloatAtLeast(double x) noexcept {
   const float inf = std::numeric_limits<float>::infinity();
   if (!(x < 3e38)) return inf;
@@ -364,8 +368,12 @@ inline float FloatAtLeast(double x) noexcept {
 // out[c - from] (all eight lanes of a group are written: out has room up to
 // the next multiple of eight, lanes past `to` unread). A region without
 // rows: -inf (a padding lane).
-EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int stride,
-                                  int depth, const float* th, float* out) noexcept {
+template <int P>
+__attribute__((always_inline)) inline void ScreenLowerFT(const float* screen, int from, int to,
+                                                         int p_dyn, int stride_dyn, int depth,
+                                                         const float* th, float* out) noexcept {
+  const int p = P > 0 ? P : p_dyn;
+  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
   const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
   for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
     F8 lo;
@@ -373,14 +381,22 @@ EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, 
     std::memcpy(out + (c0 - from), &lo, sizeof lo);
   }
 }
+EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int stride,
+                                  int depth, const float* th, float* out) noexcept {
+  EMPC_P10_DISPATCH(ScreenLowerFT, screen, from, to, p, stride, depth, th, out);
+}
 
 // Nearest's maximum over a region's float blocks [0, count), pass 1: the
 // largest LowerBoundF over the rows, stopping once it reaches thr (then
 // returns it: with thr = FloatAtLeast(bound - tol) some row's v, so the
 // region's largest, reaches bound); padding lanes give -inf. *blocks:
 // blocks read.
-EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, int stride, const float* th,
-                                float thr, int* blocks) noexcept {
+template <int P>
+__attribute__((always_inline)) inline float MaxLowerFT(const float* blk, int count, int p_dyn,
+                                                       int stride_dyn, const float* th, float thr,
+                                                       int* blocks) noexcept {
+  const int p = P > 0 ? P : p_dyn;
+  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
   const float ninf = -std::numeric_limits<float>::infinity();
   F8 acc = F8{ninf, ninf, ninf, ninf, ninf, ninf, ninf, ninf};
   for (int b = 0; b < count; ++b, blk += stride) {
@@ -394,13 +410,23 @@ EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, int stride, 
   for (int l = 0; l < kFLanes; ++l) best = acc[l] > best ? acc[l] : best;
   return best;
 }
+EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, int stride, const float* th,
+                                float thr, int* blocks) noexcept {
+  return EMPC_P10_DISPATCH(MaxLowerFT, blk, count, p, stride, th, thr, blocks);
+}
 
 // Pass 2: the lanes of block blk whose UpperBoundF reaches lim (as bits):
 // the rows that may attain the maximum.
-EMPC_LOC_CLONES unsigned UpperReachesF(const float* blk, int p, const float* th, float lim) noexcept {
+template <int P>
+__attribute__((always_inline)) inline unsigned UpperReachesFT(const float* blk, int p_dyn,
+                                                              const float* th, float lim) noexcept {
+  const int p = P > 0 ? P : p_dyn;
   F8 hi;
   UpperBoundF(blk, p, th, &hi);
   return LaneBits(hi >= F8{lim, lim, lim, lim, lim, lim, lim, lim});
+}
+EMPC_LOC_CLONES unsigned UpperReachesF(const float* blk, int p, const float* th, float lim) noexcept {
+  return EMPC_P10_DISPATCH(UpperReachesFT, blk, p, th, lim);
 }
 
 

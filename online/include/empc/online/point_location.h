@@ -146,8 +146,9 @@ class RegionLocator {
   /// As online::Locate(table, theta) (nearest is not filled): the same
   /// region whatever `region_change` says, which only sets the work. A
   /// stateless lookup's region is usually the leaf's first candidate (the
-  /// leaf order is by hit frequency), so the first group of candidates is
-  /// screened by its first row only. The controller's lookups after theta
+  /// leaf order is by hit frequency), so that candidate is tested first,
+  /// before any screen (with the float filter), and the first group of
+  /// candidates is screened by its first row only. The controller's lookups after theta
   /// left its region (region_change = true) land further down the leaf
   /// (position ~24 on average in paper-case2/3's large leaves), so there
   /// the first group is screened by all its lead rows too, as the later
