@@ -13,6 +13,11 @@ empc_add_benchmark(mpc_qp_bench SOURCES mpc_qp_bench.cc LIBS empc::offline empc:
 # (n = 40, 100, 200), warm and cold.
 empc_add_benchmark(qp_solver_bench SOURCES qp_solver_bench.cc LIBS empc::online)
 
+# The packed point location on a saved table, in throughput (hits at the
+# leaf's first candidate, their region test, random points, Nearest on
+# misses; docs/explicit.md "Session 16"): locator_bench TABLE.empc.
+empc_add_benchmark(locator_bench SOURCES locator_bench.cc LIBS empc::online empc::regions_io)
+
 # The offline mp-QP solver: textbook problems, paper cases N = 5 (full) and
 # N = 10, 20 (budgeted), 1 vs 2 threads (docs/mpqp.md).
 empc_add_benchmark(mpqp_bench SOURCES mpqp_bench.cc LIBS empc::offline empc::online)
