@@ -59,7 +59,14 @@ void Sample(std::size_t n_first, std::size_t n_misses) {
   }
 }
 
-void PerCall(benchmark::State& state, std::size_t n) {
+// Runs call(k) for every point k < n in each iteration; reports the time
+// per call (`per_call`).
+template <class Call>
+void PerCall(benchmark::State& state, std::size_t n, Call call) {
+  std::int64_t sink = 0;
+  for (auto _ : state)
+    for (std::size_t k = 0; k < n; ++k) sink += call(k);
+  benchmark::DoNotOptimize(sink);
   state.counters["points"] = static_cast<double>(n);
   state.counters["per_call"] = benchmark::Counter(
       static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
@@ -67,40 +74,28 @@ void PerCall(benchmark::State& state, std::size_t n) {
 
 // Stateless hits at the leaf's first candidate (the usual stateless hit).
 void BM_LocateFirstCandidateHits(benchmark::State& state) {
-  std::int64_t sink = 0;
-  for (auto _ : state)
-    for (const auto& th : g_pts.first_hits) sink += g_loc.Locate(th.data()).region;
-  benchmark::DoNotOptimize(sink);
-  PerCall(state, g_pts.first_hits.size());
+  PerCall(state, g_pts.first_hits.size(),
+          [](std::size_t k) { return g_loc.Locate(g_pts.first_hits[k].data()).region; });
 }
 
 // The same hits' full region test alone.
 void BM_ContainsFirstCandidateHits(benchmark::State& state) {
-  std::int64_t sink = 0;
-  for (auto _ : state)
-    for (std::size_t k = 0; k < g_pts.first_hits.size(); ++k)
-      sink += g_loc.Contains(g_pts.first_regions[k], g_pts.first_hits[k].data());
-  benchmark::DoNotOptimize(sink);
-  PerCall(state, g_pts.first_hits.size());
+  PerCall(state, g_pts.first_hits.size(), [](std::size_t k) {
+    return static_cast<std::int32_t>(g_loc.Contains(g_pts.first_regions[k], g_pts.first_hits[k].data()));
+  });
 }
 
 // Stateless lookups of uniform random points (hits and misses).
 void BM_LocateRandom(benchmark::State& state) {
-  std::int64_t sink = 0;
-  for (auto _ : state)
-    for (const auto& th : g_pts.random) sink += g_loc.Locate(th.data()).region;
-  benchmark::DoNotOptimize(sink);
-  PerCall(state, g_pts.random.size());
+  PerCall(state, g_pts.random.size(),
+          [](std::size_t k) { return g_loc.Locate(g_pts.random[k].data()).region; });
 }
 
 // The fallback's warm start on misses.
 void BM_NearestMisses(benchmark::State& state) {
-  std::int64_t sink = 0;
-  for (auto _ : state)
-    for (std::size_t k = 0; k < g_pts.misses.size(); ++k)
-      sink += g_loc.Nearest(g_pts.miss_leaves[k], g_pts.misses[k].data(), nullptr);
-  benchmark::DoNotOptimize(sink);
-  PerCall(state, g_pts.misses.size());
+  PerCall(state, g_pts.misses.size(), [](std::size_t k) {
+    return g_loc.Nearest(g_pts.miss_leaves[k], g_pts.misses[k].data(), nullptr);
+  });
 }
 
 }  // namespace
