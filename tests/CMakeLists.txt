@@ -87,16 +87,31 @@ empc_add_gtest(offline_scheduling_test SOURCES offline/scheduling_test.cc
                LIBS empc::offline empc::bundle LABELS deploy)
 
 # ---- online -----------------------------------------------------------------
-# Unit tests + allocation proof: the solver sources are compiled into the test
-# with EIGEN_RUNTIME_NO_MALLOC, and support/malloc_counter.cc replaces the
-# global operator new/delete in this executable only.
+# The online sources once more, with EIGEN_RUNTIME_NO_MALLOC (a test-only
+# library, compiled once for both allocation tests): with it, Eigen asserts
+# when it allocates while Eigen::internal::set_is_malloc_allowed(false).
+# The define is PUBLIC, so the tests that link it parse Eigen the same way
+# (NO_PCH: the shared precompiled header was parsed without it).
+add_library(empc_online_nomalloc STATIC
+            ${PROJECT_SOURCE_DIR}/online/src/active_set_qp.cc
+            ${PROJECT_SOURCE_DIR}/online/src/parametric_qp_solver.cc
+            ${PROJECT_SOURCE_DIR}/online/src/mpc_controller.cc
+            ${PROJECT_SOURCE_DIR}/online/src/explicit_controller.cc
+            ${PROJECT_SOURCE_DIR}/online/src/point_location.cc)
+set_source_files_properties(${PROJECT_SOURCE_DIR}/online/src/point_location.cc
+                            TARGET_DIRECTORY empc_online_nomalloc
+                            PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+target_include_directories(empc_online_nomalloc PUBLIC ${PROJECT_SOURCE_DIR}/online/include)
+target_link_libraries(empc_online_nomalloc PUBLIC empc::regions Eigen3::Eigen
+                                           PRIVATE empc_build_flags)
+target_compile_definitions(empc_online_nomalloc PUBLIC EIGEN_RUNTIME_NO_MALLOC)
+
+# Unit tests + allocation proof: the solver from empc_online_nomalloc, and
+# support/malloc_counter.cc replaces the global operator new/delete in this
+# executable only.
 empc_add_gtest(online_active_set_qp_test
                SOURCES online/active_set_qp_test.cc support/malloc_counter.cc
-                       ${PROJECT_SOURCE_DIR}/online/src/active_set_qp.cc
-               LIBS empc::regions Eigen3::Eigen LABELS online NO_PCH)
-target_include_directories(online_active_set_qp_test PRIVATE
-                           ${PROJECT_SOURCE_DIR}/online/include)
-target_compile_definitions(online_active_set_qp_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+               LIBS empc_online_nomalloc LABELS online NO_PCH)
 # Oracle: random and degenerate QPs against CGAL's exact QP solver (Gmpzf).
 # It checks the QP's accuracy, which the Release pass does in full; the
 # sanitized pass of scripts/test.sh skips it (EMPC_SKIP_QP_ORACLE_TESTS: its
@@ -160,23 +175,14 @@ if(fixture_empc)
   set_tests_properties(deploy_c_api_test PROPERTIES
                        FIXTURES_REQUIRED deploy_c_api_table LABELS deploy)
   # The explicit controller allocates nothing after Setup (and Warm changes
-  # no output), on the same fixtures: the online sources compiled into the
-  # test with EIGEN_RUNTIME_NO_MALLOC, operator new counted.
+  # no output), on the same fixtures: the online sources of
+  # empc_online_nomalloc, operator new counted.
   add_executable(online_explicit_controller_alloc_test
-                 online/explicit_controller_alloc_test.cc support/malloc_counter.cc
-                 ${PROJECT_SOURCE_DIR}/online/src/explicit_controller.cc
-                 ${PROJECT_SOURCE_DIR}/online/src/point_location.cc
-                 ${PROJECT_SOURCE_DIR}/online/src/mpc_controller.cc
-                 ${PROJECT_SOURCE_DIR}/online/src/parametric_qp_solver.cc
-                 ${PROJECT_SOURCE_DIR}/online/src/active_set_qp.cc)
-  set_source_files_properties(${PROJECT_SOURCE_DIR}/online/src/point_location.cc
-                              TARGET_DIRECTORY online_explicit_controller_alloc_test
-                              PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-  target_include_directories(online_explicit_controller_alloc_test PRIVATE
-                             ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/online/include)
-  target_link_libraries(online_explicit_controller_alloc_test PRIVATE empc::regions_io Eigen3::Eigen
-                        GTest::gtest GTest::gtest_main empc_build_flags)
-  target_compile_definitions(online_explicit_controller_alloc_test PRIVATE EIGEN_RUNTIME_NO_MALLOC
+                 online/explicit_controller_alloc_test.cc support/malloc_counter.cc)
+  target_include_directories(online_explicit_controller_alloc_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(online_explicit_controller_alloc_test PRIVATE empc_online_nomalloc
+                        empc::regions_io GTest::gtest GTest::gtest_main empc_build_flags)
+  target_compile_definitions(online_explicit_controller_alloc_test PRIVATE
       EMPC_ALLOC_TEST_TABLE="${CMAKE_CURRENT_BINARY_DIR}/c_api_table.empc"
       EMPC_ALLOC_TEST_TRAJECTORY="${CMAKE_CURRENT_BINARY_DIR}/c_api_sim/trajectory.csv")
   add_test(NAME online_explicit_controller_alloc_test COMMAND online_explicit_controller_alloc_test)
