@@ -303,6 +303,7 @@ class TreeBuilder {
   }
 
   long lp_solves() const { return lp_solves_; }
+  long parallel_score_cells() const { return parallel_score_cells_; }
 
  private:
   // A candidate hyperplane a'theta <= b: stored halfspace h (h >= 0) or an
@@ -482,7 +483,9 @@ class TreeBuilder {
     const int P = static_cast<int>(planes.size());
     for (int i = 0; i < P; ++i)
       if (planes[i].h >= 0) plane_of_h_[planes[i].h] = i;
-    const int workers = members.size() * planes.size() >= 200000 ? static_cast<int>(lps_.size()) : 1;
+    const bool share = static_cast<long>(members.size() * planes.size()) >= o_.parallel_score_pairs;
+    const int workers = share ? static_cast<int>(lps_.size()) : 1;
+    parallel_score_cells_ += share && workers > 1;
     std::vector<std::vector<std::size_t>> nl(workers, std::vector<std::size_t>(P, 0)), nr = nl;
     std::vector<std::vector<signed char>> facet(workers, std::vector<signed char>(P, 0));
     std::vector<std::vector<int>> touched(workers);
@@ -642,6 +645,7 @@ class TreeBuilder {
   int stamp_ = 0;
   std::vector<Cut> cell_;                       // the current node's path
   long lp_solves_ = 0;
+  long parallel_score_cells_ = 0;
   std::vector<std::pair<int, int>> node_parent_;  // (parent node, side) per internal node
   int depth_ = 0;
 };
@@ -870,6 +874,7 @@ std::string TableBuildOptions::Validate() const {
   if (!(max_split_share > 0 && max_split_share < 1)) return "max_split_share must be in (0, 1)";
   if (!(max_split_growth >= 1 && max_split_growth <= 2)) return "max_split_growth must be in [1, 2]";
   if (random_weight_points < 0) return "random_weight_points must be >= 0";
+  if (parallel_score_pairs < 1) return "parallel_score_pairs must be positive";
   if (!(membership_tolerance >= 0) || membership_tolerance > 1e-3)
     return "membership_tolerance must be in [0, 1e-3]";
   return {};
@@ -993,6 +998,7 @@ TableBuildSummary FillTable(const std::vector<RegionInput>& regions,
   TreeBuilder tree(t, regions, boxes, o);
   tree.Build(t);
   s.lp_solves += tree.lp_solves();
+  s.parallel_score_cells = tree.parallel_score_cells();
   s.tree_seconds = since(t_tree);
   if (o.progress)
     std::fprintf(stderr, "table: tree of %d nodes, depth %d, in %.1fs\n", t.num_nodes(), t.tree_depth, s.tree_seconds);

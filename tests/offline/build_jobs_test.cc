@@ -200,19 +200,26 @@ TEST(BuildJobs, SolverThreadsDoNotChangeTheTable) {
   EXPECT_EQ(one, two);
 }
 
-// Large enough that the tree's plane scores run on the worker threads
-// (a cell of 720 regions x ~300 planes; TreeBuilder::QuickCounts), as do
-// the order phase's lookups: the table is still the same.
-TEST(BuildJobs, TableBuilderThreadsDoNotChangeALargerTable) {
+// The tree's plane scores (TreeBuilder::QuickCounts) go to the worker
+// threads only in cells of parallel_score_pairs (default 200 000)
+// member-plane pairs or more, which a small table reaches only with a lower
+// threshold (at the default it took a 720-region table: 6 s, 40 s under
+// ASan); the order phase's lookups are threaded too. Same bytes on 1 and 2
+// table threads, and the threads did share cells.
+TEST(BuildJobs, TableBuilderThreadsDoNotChangeTheTable) {
   Job job = ExpandJobFile(R"({"name": "th", "scenario": "paper-case2", "grid": {"horizon": 3},
-                              "budget": {"max_regions": 720}})", "t", "").jobs[0];
+                              "budget": {"max_regions": 200}})", "t", "").jobs[0];
   job.options.table.random_weight_points = 2000;  // with the trajectory's: still > 16 chunks of 256
+  job.options.table.parallel_score_pairs = 5000;
   job.options.table.threads = 1;
-  const std::string one = regions::SerializeTable(BuildJob(job));
+  TableBuildReport rep1;
+  const std::string one = regions::SerializeTable(BuildJob(job, &rep1));
+  EXPECT_EQ(rep1.table.parallel_score_cells, 0);
   job.options.table.threads = 2;
   TableBuildReport rep;
   const std::string two = regions::SerializeTable(BuildJob(job, &rep));
-  EXPECT_EQ(rep.mpqp.regions, 720);
+  EXPECT_EQ(rep.mpqp.regions, 200);
+  EXPECT_GT(rep.table.parallel_score_cells, 2) << rep.table.parallel_score_cells;
   EXPECT_EQ(one, two);
 }
 

@@ -81,5 +81,16 @@ TEST(TableBuilder, TreeIsLogarithmicOnAGrid) {
   EXPECT_EQ(s.max_leaf_candidates, 1);
 }
 
+TEST(TableBuilder, OptionsOutOfRangeAreRejected) {
+  EXPECT_EQ(offline::TableBuildOptions{}.Validate(), "");
+  offline::TableBuildOptions o;
+  o.parallel_score_pairs = 0;
+  EXPECT_NE(o.Validate().find("parallel_score_pairs"), std::string::npos);
+  const auto part = testing::MakeGridPartition(2, 4, 2, 3, {}, 5);
+  regions::Table t = testing::MakeTableSkeleton(2, 2);
+  o.full_optimiser = true;
+  EXPECT_THROW(offline::FillTable(part.regions, {}, true, o, t), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace empc

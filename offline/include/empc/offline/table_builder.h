@@ -35,6 +35,10 @@ struct TableBuildOptions {
   int candidate_hyperplanes = 300;///< hyperplanes tried per node (cheap bounding-box score)
   int exact_candidates = 1;      ///< best few re-scored with exact LP classification
   int threads = 0;               ///< LP worker threads (0: hardware concurrency)
+  /// A cell's plane scores (members x candidate planes) go to the worker
+  /// threads from this many member-plane pairs on; smaller cells are scored
+  /// on the calling thread (the threads' start-up would cost more).
+  long parallel_score_pairs = 200000;
   /// Budget on leaf candidate entries (x regions); the tree grows best-first
   /// (the cell with the most candidates is split next) until it is spent.
   int max_leaf_entries_per_region = 32;
@@ -63,6 +67,7 @@ struct TableBuildSummary {
   /// Phases: bounding boxes, tree, order (candidate and row order, lead rows).
   double box_seconds = 0, tree_seconds = 0, order_seconds = 0;
   long lp_solves = 0;
+  long parallel_score_cells = 0;  ///< cells whose plane scores the worker threads shared
 };
 
 /// `table` must arrive with the identity, controller (QP) and domain fields
