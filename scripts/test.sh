@@ -25,9 +25,12 @@
 #    property tests still run;
 #  - reduced: the random textbook mp-QPs use 25 000 oracle points instead of 1e5
 #    (mpqp_textbook_test.cc), the complete-table oracles of the explicit
-#    controller too (explicit_equivalence_test.cc), and the partition
-#    sections sample 5 000 points instead of 20 000 (partition_slice_test.cc);
-#    all via __SANITIZE_ADDRESS__.
+#    controller too (explicit_equivalence_test.cc), the partition
+#    sections sample 5 000 points instead of 20 000 (partition_slice_test.cc),
+#    the budgeted N = 10 table's oracle 5 000 instead of 20 000
+#    (mpqp_paper_test.cc), and the tables of the equivalence and section
+#    tests score 60 tree planes per cell instead of 300
+#    (tests/support/sanitized.h); all via __SANITIZE_ADDRESS__.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 phase() { echo "== test.sh: $1 (at ${SECONDS} s)"; }

@@ -14,6 +14,7 @@
 #include "empc/online/explicit_controller.h"
 #include "empc/online/parametric_qp_solver.h"
 #include "empc/online/point_location.h"
+#include "support/sanitized.h"
 
 namespace empc {
 namespace {
@@ -31,6 +32,7 @@ Built Build(const std::string& scenario, int N, int max_regions) {
   o.mpqp.max_regions = max_regions;
   o.mpqp.threads = 2;
   o.table.random_weight_points = 2000;
+  testing::SanitizedTreeOptions(o.table);
   Built b;
   b.table = offline::BuildScenarioTable(LoadScenario(scenario), o, &b.report);
   return b;

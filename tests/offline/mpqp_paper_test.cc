@@ -8,6 +8,7 @@
 
 #include "empc/offline/scenario.h"
 #include "offline/mpqp_test_util.h"
+#include "support/sanitized.h"
 
 namespace empc::offline {
 namespace {
@@ -118,7 +119,9 @@ TEST(MpqpProperties, BudgetGivesExactPartialTableGrownFromTheSeeds) {
   std::cout << "coverage of the trajectory with 400 regions: " << cov << "\n";
   EXPECT_GE(cov, 0.99);
   // Exact where defined, no overlaps (holes are expected: partial table).
-  const auto st = testing::RunOracle(pc.problem, sol.regions, 20000, 5);
+  // (20 000 oracle points; 5 000 in the sanitized pass of scripts/test.sh)
+  const int points = empc::testing::kSanitized ? 5000 : 20000;
+  const auto st = testing::RunOracle(pc.problem, sol.regions, points, 5);
   EXPECT_EQ(st.overlaps, 0);
   EXPECT_EQ(st.wrong_law, 0) << st.max_error;
   EXPECT_EQ(st.infeasible_in_region, 0);

@@ -10,6 +10,7 @@
 
 #include "empc/offline/explicit_builder.h"
 #include "empc/online/explicit_controller.h"
+#include "support/sanitized.h"
 
 namespace empc::offline {
 namespace {
@@ -113,6 +114,8 @@ void CheckSections(const char* scenario, int max_regions) {
   o.mpqp.max_regions = max_regions;
   o.mpqp.max_seconds = 30;
   o.mpqp.progress = false;
+  o.table.random_weight_points = 2000;  // (they order leaf candidates: no part of a section)
+  testing::SanitizedTreeOptions(o.table);
   const regions::Table t = BuildScenarioTable(sc, o);
   ASSERT_EQ(t.parameter_dim, 10);
   for (const auto& dims : {std::pair<int, int>{0, 1}, {0, 8}, {2, 6}, {1, 7}}) {
