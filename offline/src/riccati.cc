@@ -29,9 +29,9 @@ Eigen::Index ComplexRank(const Eigen::MatrixXd& Mr, const Eigen::MatrixXd& Mi) {
 std::string PbhCheck(const Eigen::MatrixXd& A, const Eigen::MatrixXd& W,
                      bool columns, double margin, const char* what) {
   const Eigen::Index n = A.rows();
-  Eigen::EigenSolver<Eigen::MatrixXd> es(A, /*computeEigenvectors=*/false);
+  const Eigen::VectorXcd eig = Eigenvalues(A);
   for (Eigen::Index i = 0; i < n; ++i) {
-    const std::complex<double> lambda = es.eigenvalues()(i);
+    const std::complex<double> lambda = eig(i);
     if (std::abs(lambda) < 1.0 - margin) continue;
     // M = Mr + i Mi = [lambda I - A, W] or [lambda I - A; W]: only its
     // leading n x n block has an imaginary part, Im(lambda) I.
@@ -51,6 +51,12 @@ std::string PbhCheck(const Eigen::MatrixXd& A, const Eigen::MatrixXd& W,
 }
 
 }  // namespace
+
+Eigen::VectorXcd Eigenvalues(const Eigen::MatrixXd& A) {
+  if (A.rows() != A.cols()) throw std::invalid_argument("eigenvalues: matrix is not square");
+  if (A.size() == 0) return {};
+  return Eigen::EigenSolver<Eigen::MatrixXd>(A, /*computeEigenvectors=*/false).eigenvalues();
+}
 
 std::string CheckStabilizable(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
                               double margin) {
@@ -123,8 +129,7 @@ DareSummary SolveDare(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   s.K = S.ldlt().solve(B.transpose() * s.P * A);
   s.min_eigenvalue_P =
       Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(s.P).eigenvalues().minCoeff();
-  Eigen::EigenSolver<Eigen::MatrixXd> cl(A - B * s.K);
-  s.closed_loop_spectral_radius = cl.eigenvalues().cwiseAbs().maxCoeff();
+  s.closed_loop_spectral_radius = Eigenvalues(A - B * s.K).cwiseAbs().maxCoeff();
   if (s.relative_residual > 1e-9 || !(s.closed_loop_spectral_radius < 1.0))
     throw std::domain_error("dare: no stabilising solution found (residual " +
                             std::to_string(s.relative_residual) + ")");

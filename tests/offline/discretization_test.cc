@@ -145,5 +145,31 @@ TEST(Dare, ComplexUnstableModeNeedsToBeReachable) {
   EXPECT_LT(d.closed_loop_spectral_radius, 1.0);
 }
 
+// Eigenvalues of a block-diagonal matrix whose spectrum is known in closed
+// form: r e^{+-i phi} from the rotation block and the diagonal entry.
+TEST(Eigenvalues, KnownSpectrumAndBadShape) {
+  const double r = 1.1, phi = 0.7;
+  Eigen::MatrixXd A(3, 3);
+  A << r * std::cos(phi), -r * std::sin(phi), 0, r * std::sin(phi), r * std::cos(phi), 0, 0, 0,
+      -0.5;
+  const Eigen::VectorXcd e = Eigenvalues(A);
+  ASSERT_EQ(e.size(), 3);
+  int complex_pairs = 0, real = 0;
+  for (Eigen::Index i = 0; i < 3; ++i) {
+    if (std::abs(e(i).imag()) > 1e-12) {
+      ++complex_pairs;
+      EXPECT_NEAR(std::abs(e(i)), r, 1e-13);
+      EXPECT_NEAR(std::abs(std::arg(e(i))), phi, 1e-13);
+    } else {
+      ++real;
+      EXPECT_NEAR(e(i).real(), -0.5, 1e-14);
+    }
+  }
+  EXPECT_EQ(complex_pairs, 2);
+  EXPECT_EQ(real, 1);
+  EXPECT_EQ(Eigenvalues(Eigen::MatrixXd(0, 0)).size(), 0);
+  EXPECT_THROW(Eigenvalues(Eigen::MatrixXd::Zero(2, 3)), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace empc::offline

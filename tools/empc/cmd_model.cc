@@ -1,6 +1,5 @@
 // SPDX-License-Identifier: MIT
 // empc model equilibrium | linearize | report
-#include <Eigen/Eigenvalues>
 #include <cstdio>
 #include <iostream>
 
@@ -121,8 +120,8 @@ int Report(const Argv& argv) {
     const Eigen::MatrixXd Q = Eigen::Map<const Eigen::VectorXd>(c.q, 8).asDiagonal();
     const Eigen::MatrixXd R = 8 * Eigen::MatrixXd::Identity(2, 2);
     const offline::DareSummary s = offline::SolveDare(aug.Aa, aug.Ba, Q, R);
-    const Eigen::VectorXcd poles = Eigen::EigenSolver<Eigen::MatrixXd>(m.Ac).eigenvalues();
-    const double rho_A = Eigen::EigenSolver<Eigen::MatrixXd>(d.A).eigenvalues().cwiseAbs().maxCoeff();
+    const Eigen::VectorXcd poles = offline::Eigenvalues(m.Ac);
+    const double rho_A = offline::Eigenvalues(d.A).cwiseAbs().maxCoeff();
     json pj = json::array();
     for (Eigen::Index i = 0; i < poles.size(); ++i) pj.push_back({poles(i).real(), poles(i).imag()});
     out.push_back({{"scenario", c.name}, {"equilibrium", EquilibriumJson(eq)},

@@ -36,6 +36,11 @@ std::string CheckDetectable(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q,
 DareSummary SolveDare(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
                       const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R);
 
+/// Eigenvalues of the square matrix A (real Schur form; the solver the PBH
+/// tests use). One compiled copy for every caller: Eigen's EigenSolver
+/// costs ~20 s of compile time per translation unit.
+Eigen::VectorXcd Eigenvalues(const Eigen::MatrixXd& A);
+
 /// Residual matrix of the DARE at P (for independent checks).
 Eigen::MatrixXd DareResidual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
                              const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
