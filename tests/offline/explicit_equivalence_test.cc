@@ -353,11 +353,7 @@ void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect
 
 // Under AddressSanitizer the two complete-table oracles use 25 000 points
 // each (the Release pass: 1e5; scripts/test.sh).
-#if defined(__SANITIZE_ADDRESS__)
-constexpr int kOraclePoints = 25000;
-#else
-constexpr int kOraclePoints = 100000;
-#endif
+constexpr int kOraclePoints = testing::kSanitized ? 25000 : 100000;
 
 TEST(ExplicitEquivalence, Case1CompleteTableMatchesQpOn1e5Points) {
   const Built b = Build("paper-case1", 3, 1000000);

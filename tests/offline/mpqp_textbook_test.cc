@@ -8,6 +8,7 @@
 #include <iostream>
 
 #include "offline/mpqp_test_util.h"
+#include "support/sanitized.h"
 
 namespace empc::offline {
 namespace {
@@ -79,11 +80,7 @@ TEST(MpqpTextbook, Bemporad2002) {
 
 // Under AddressSanitizer the ten random problems use 25 000 oracle points
 // each (the Release pass: 1e5; scripts/test.sh).
-#if defined(__SANITIZE_ADDRESS__)
-constexpr int kRandomOraclePoints = 25000;
-#else
-constexpr int kRandomOraclePoints = 100000;
-#endif
+constexpr int kRandomOraclePoints = empc::testing::kSanitized ? 25000 : 100000;
 
 TEST(MpqpTextbook, RandomProblemsTwoToFiveParameters) {
   for (int p = 2; p <= 5; ++p) {

@@ -136,11 +136,7 @@ void CheckSections(const char* scenario, int max_regions) {
     std::uniform_real_distribution<double> ux(s.x_min, s.x_max), uy(s.y_min, s.y_max);
     // (each sample scans every polygon; 5 000 under AddressSanitizer,
     // scripts/test.sh)
-#if defined(__SANITIZE_ADDRESS__)
-    const int samples = 5000;
-#else
-    const int samples = 20000;
-#endif
+    const int samples = testing::kSanitized ? 5000 : 20000;
     long located = 0, agreed = 0, inside_some = 0;
     const double eps = 1e-7 * std::max(s.x_max - s.x_min, s.y_max - s.y_min);
     std::vector<double> th = at;

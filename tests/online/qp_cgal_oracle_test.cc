@@ -47,6 +47,7 @@
 
 #include "empc/online/active_set_qp.h"
 #include "online/qp_test_util.h"
+#include "support/sanitized.h"
 
 namespace empc::online {
 namespace {
@@ -512,11 +513,7 @@ void Report(const char* family) {
 // problems (one took ~35 s there, in CGAL's exact arithmetic; the solver
 // code paths are the same, and the Release pass checks them all: >= 440
 // problems).
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool kSanitized = true;
-#else
-constexpr bool kSanitized = false;
-#endif
+using empc::testing::kSanitized;
 bool Checked(int t) { return !kSanitized || t % 3 == 0; }
 
 TEST(online_QpCgalOracle, CgalConventionSanity) {

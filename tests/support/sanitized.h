@@ -3,8 +3,6 @@
 // paths, less arithmetic (ASan and UBSan slow Eigen-heavy loops 5-7x).
 #pragma once
 
-#include "empc/offline/table_builder.h"
-
 namespace empc::testing {
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -16,8 +14,10 @@ inline constexpr bool kSanitized = false;
 // Tables whose tree is not what a test checks: under the sanitizers the
 // tree scores 60 candidate planes per cell instead of 300 (a deeper tree,
 // the same builder code). The tree's plane scores are most of a table
-// build's time there.
-inline void SanitizedTreeOptions(offline::TableBuildOptions& o) {
+// build's time there. (TableBuildOptions: a template, so that tests of
+// other layers can include this header.)
+template <class TableBuildOptions>
+void SanitizedTreeOptions(TableBuildOptions& o) {
   if (kSanitized) o.candidate_hyperplanes = 60;
 }
 
