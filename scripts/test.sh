@@ -30,7 +30,8 @@
 #    the budgeted N = 10 table's oracle 5 000 instead of 20 000
 #    (mpqp_paper_test.cc), and the tables of the equivalence and section
 #    tests score 60 tree planes per cell instead of 300
-#    (tests/support/sanitized.h); all via __SANITIZE_ADDRESS__.
+#    (tests/support/sanitized.h); all via its kSanitized
+#    (__SANITIZE_ADDRESS__).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 phase() { echo "== test.sh: $1 (at ${SECONDS} s)"; }
