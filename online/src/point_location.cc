@@ -146,6 +146,8 @@ EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
 // d = sum_i A_b[:, i] theta~_i in float; a lane with d <= alpha holds for
 // sure, one with d > rho fails for sure, any other is re-tested in double.
 constexpr int kFLanes = 8;
+// Floats per block: p coefficient rows of eight, then alpha and rho.
+constexpr int FStride(int p) { return kFLanes * (p + 2); }
 typedef float F8 __attribute__((vector_size(32), aligned(4)));
 typedef float F4 __attribute__((vector_size(16), aligned(4)));
 #define EMPC_LD8(ptr) (*reinterpret_cast<const F8*>(ptr))
@@ -200,16 +202,17 @@ inline unsigned LaneBits(const I8& m) noexcept {
 // the compiler keeps theta's p broadcasts in registers across the blocks
 // instead of reloading them per block: a hit's full region test of
 // paper-case1 took 66-73 ns instead of 106-114 ns (throughput, 2 000
-// points). P = 0: p and stride as passed (stride is always 8 (p + 2)).
-// The dispatch reads the calling kernel's own p.
+// points). P = 0: p as passed. The dispatch reads the calling kernel's
+// own p; Dim<P>(p) is the p a kernel body uses.
 #define EMPC_P10_DISPATCH(fn, ...) (p == 10 ? fn<10>(__VA_ARGS__) : fn<0>(__VA_ARGS__))
+template <int P>
+constexpr int Dim(int p_dyn) { return P > 0 ? P : p_dyn; }
 
 template <int P>
 __attribute__((always_inline)) inline int TestBlocksFT(const float* blk, int from, int count,
-                                                       int p_dyn, int stride_dyn, const float* th,
-                                                       int* at, unsigned* undecided) noexcept {
-  const int p = P > 0 ? P : p_dyn;
-  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
+                                                       int p_dyn, const float* th, int* at,
+                                                       unsigned* undecided) noexcept {
+  const int p = Dim<P>(p_dyn), stride = FStride(p);
   // The first block alone (a wrong candidate usually fails there), then
   // groups of up to four with one test of the lanes not held for sure; a
   // group with such a lane is gone through again block by block.
@@ -239,9 +242,9 @@ __attribute__((always_inline)) inline int TestBlocksFT(const float* blk, int fro
   *at = count;
   return 1;
 }
-EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, int stride,
-                                const float* th, int* at, unsigned* undecided) noexcept {
-  return EMPC_P10_DISPATCH(TestBlocksFT, blk, from, count, p, stride, th, at, undecided);
+EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, const float* th,
+                                int* at, unsigned* undecided) noexcept {
+  return EMPC_P10_DISPATCH(TestBlocksFT, blk, from, count, p, th, at, undecided);
 }
 
 // The interior ball's radius in float (ContainsWithBall with the filter):
@@ -253,11 +256,10 @@ EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, in
 // below b + tol - e_d, so the double test holds at theta'.
 template <int P>
 __attribute__((always_inline)) inline int BallBlocksFT(const float* blk, const float* inv, int from,
-                                                       int count, int p_dyn, int stride_dyn,
-                                                       const float* th, float* rho, int* at,
+                                                       int count, int p_dyn, const float* th,
+                                                       float* rho, int* at,
                                                        unsigned* undecided) noexcept {
-  const int p = P > 0 ? P : p_dyn;
-  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
+  const int p = Dim<P>(p_dyn), stride = FStride(p);
   const float inf = std::numeric_limits<float>::infinity();
   F8 acc = F8{inf, inf, inf, inf, inf, inf, inf, inf};
   int status = 1;
@@ -281,9 +283,8 @@ __attribute__((always_inline)) inline int BallBlocksFT(const float* blk, const f
   return status;
 }
 EMPC_LOC_CLONES int BallBlocksF(const float* blk, const float* inv, int from, int count, int p,
-                                int stride, const float* th, float* rho, int* at,
-                                unsigned* undecided) noexcept {
-  return EMPC_P10_DISPATCH(BallBlocksFT, blk, inv, from, count, p, stride, th, rho, at, undecided);
+                                const float* th, float* rho, int* at, unsigned* undecided) noexcept {
+  return EMPC_P10_DISPATCH(BallBlocksFT, blk, inv, from, count, p, th, rho, at, undecided);
 }
 
 // Candidates [from, to) (from a multiple of eight) that no screen row of
@@ -293,11 +294,10 @@ EMPC_LOC_CLONES int BallBlocksF(const float* blk, const float* inv, int from, in
 // lane still passes; *blocks counts the blocks read.
 template <int P>
 __attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, int from, int to,
-                                                          int p_dyn, int stride_dyn, int depth,
-                                                          int use, const float* th, int* out,
+                                                          int p_dyn, int depth, int use,
+                                                          const float* th, int* out,
                                                           int* blocks) noexcept {
-  const int p = P > 0 ? P : p_dyn;
-  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
+  const int p = Dim<P>(p_dyn), stride = FStride(p);
   int n = 0;
   const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
   for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
@@ -318,10 +318,9 @@ __attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, i
   }
   return n;
 }
-EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p, int stride,
-                                   int depth, int use, const float* th, int* out,
-                                   int* blocks) noexcept {
-  return EMPC_P10_DISPATCH(ScreenPassingFT, screen, from, to, p, stride, depth, use, th, out, blocks);
+EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p, int depth,
+                                   int use, const float* th, int* out, int* blocks) noexcept {
+  return EMPC_P10_DISPATCH(ScreenPassingFT, screen, from, to, p, depth, use, th, out, blocks);
 }
 
 
@@ -370,10 +369,9 @@ inline float FloatAtLeast(double x) noexcept {
 // rows: -inf (a padding lane).
 template <int P>
 __attribute__((always_inline)) inline void ScreenLowerFT(const float* screen, int from, int to,
-                                                         int p_dyn, int stride_dyn, int depth,
-                                                         const float* th, float* out) noexcept {
-  const int p = P > 0 ? P : p_dyn;
-  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
+                                                         int p_dyn, int depth, const float* th,
+                                                         float* out) noexcept {
+  const int p = Dim<P>(p_dyn), stride = FStride(p);
   const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
   for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
     F8 lo;
@@ -381,9 +379,9 @@ __attribute__((always_inline)) inline void ScreenLowerFT(const float* screen, in
     std::memcpy(out + (c0 - from), &lo, sizeof lo);
   }
 }
-EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int stride,
-                                  int depth, const float* th, float* out) noexcept {
-  EMPC_P10_DISPATCH(ScreenLowerFT, screen, from, to, p, stride, depth, th, out);
+EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int depth,
+                                  const float* th, float* out) noexcept {
+  EMPC_P10_DISPATCH(ScreenLowerFT, screen, from, to, p, depth, th, out);
 }
 
 // Nearest's maximum over a region's float blocks [0, count), pass 1: the
@@ -393,10 +391,9 @@ EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, 
 // blocks read.
 template <int P>
 __attribute__((always_inline)) inline float MaxLowerFT(const float* blk, int count, int p_dyn,
-                                                       int stride_dyn, const float* th, float thr,
+                                                       const float* th, float thr,
                                                        int* blocks) noexcept {
-  const int p = P > 0 ? P : p_dyn;
-  const int stride = P > 0 ? kFLanes * (P + 2) : stride_dyn;
+  const int p = Dim<P>(p_dyn), stride = FStride(p);
   const float ninf = -std::numeric_limits<float>::infinity();
   F8 acc = F8{ninf, ninf, ninf, ninf, ninf, ninf, ninf, ninf};
   for (int b = 0; b < count; ++b, blk += stride) {
@@ -410,9 +407,9 @@ __attribute__((always_inline)) inline float MaxLowerFT(const float* blk, int cou
   for (int l = 0; l < kFLanes; ++l) best = acc[l] > best ? acc[l] : best;
   return best;
 }
-EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, int stride, const float* th,
-                                float thr, int* blocks) noexcept {
-  return EMPC_P10_DISPATCH(MaxLowerFT, blk, count, p, stride, th, thr, blocks);
+EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, const float* th, float thr,
+                                int* blocks) noexcept {
+  return EMPC_P10_DISPATCH(MaxLowerFT, blk, count, p, th, thr, blocks);
 }
 
 // Pass 2: the lanes of block blk whose UpperBoundF reaches lim (as bits):
@@ -420,7 +417,7 @@ EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, int stride, 
 template <int P>
 __attribute__((always_inline)) inline unsigned UpperReachesFT(const float* blk, int p_dyn,
                                                               const float* th, float lim) noexcept {
-  const int p = P > 0 ? P : p_dyn;
+  const int p = Dim<P>(p_dyn);
   F8 hi;
   UpperBoundF(blk, p, th, &hi);
   return LaneBits(hi >= F8{lim, lim, lim, lim, lim, lim, lim, lim});
@@ -868,7 +865,7 @@ bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* bl
 
 void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
   filter_ = false;
-  fstride_ = kFLanes * (p_ + 2);
+  fstride_ = FStride(p_);
   fblock_begin_.clear();
   fblocks_.clear();
   fscreen_begin_.clear();
@@ -958,7 +955,7 @@ bool RegionLocator::HoldsFiltered(std::int32_t r, const double* theta, const flo
   for (int from = 0;;) {
     int at = 0;
     unsigned undecided = 0;
-    const int st = TestBlocksF(rows, from, count, p_, fstride_, thf, &at, &undecided);
+    const int st = TestBlocksF(rows, from, count, p_, thf, &at, &undecided);
     res->halfspace_tests += kFLanes * (std::min(at + 1, count) - from);
     if (st != 2) return st == 1;
     for (; undecided; undecided &= undecided - 1) {
@@ -986,7 +983,7 @@ bool RegionLocator::HoldsBall(std::int32_t r, const double* theta, const float* 
   for (int from = 0;;) {
     int at = 0;
     unsigned undecided = 0;
-    const int st = BallBlocksF(rows, inv, from, count, p_, fstride_, thf, &rho_f, &at, &undecided);
+    const int st = BallBlocksF(rows, inv, from, count, p_, thf, &rho_f, &at, &undecided);
     if (st == 0) return false;
     if (st == 1) break;
     for (; undecided; undecided &= undecided - 1) {
@@ -1095,7 +1092,7 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
     // usually there, and more rows would only add to its test), the
     // others, and the first after a region change, by all their lead rows.
     int blocks = 0;
-    const int n = ScreenPassingF(screen, from, to, p_, fstride_, screen_depth_,
+    const int n = ScreenPassingF(screen, from, to, p_, screen_depth_,
                                  from == 0 && !region_change ? 1 : screen_depth_, thf, passed,
                                  &blocks);
     res.halfspace_tests += kFLanes * blocks;
@@ -1138,7 +1135,7 @@ double RegionLocator::MaxViolationBelowF(std::int32_t r, const double* theta, co
   const int count = fblock_begin_[r + 1] - fblock_begin_[r];
   const float thr = FloatAtLeast(bound - t.membership_tolerance);
   int blocks = 0;
-  const float lmax = MaxLowerF(rows, count, p_, fstride_, thf, thr, &blocks);
+  const float lmax = MaxLowerF(rows, count, p_, thf, thr, &blocks);
   if (tests) *tests += kFLanes * blocks;
   if (lmax >= thr) return bound;  // (cannot win: some row's value reaches bound)
   if (count == 0) return -inf;    // (no rows: as the reference's maximum over none)
@@ -1198,7 +1195,7 @@ std::int32_t RegionLocator::Nearest(std::int32_t leaf, const double* theta,
   for (int from = 0; from < count; from += kBatch) {
     const int to = std::min(count, from + kBatch);
     if (filter_) {
-      ScreenLowerF(fscreen, from, to, p_, fstride_, screen_depth_, thf, row0f);
+      ScreenLowerF(fscreen, from, to, p_, screen_depth_, thf, row0f);
       std::copy(row0f, row0f + (to - from), row0);  // (exact)
       if (tests) *tests += kFLanes * ((to - from + kFLanes - 1) / kFLanes);
     } else {
