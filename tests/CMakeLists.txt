@@ -87,26 +87,9 @@ empc_add_gtest(offline_scheduling_test SOURCES offline/scheduling_test.cc
                LIBS empc::offline empc::bundle LABELS deploy)
 
 # ---- online -----------------------------------------------------------------
-# The online sources once more, with EIGEN_RUNTIME_NO_MALLOC (a test-only
-# library, compiled once for both allocation tests): with it, Eigen asserts
-# when it allocates while Eigen::internal::set_is_malloc_allowed(false).
-# The define is PUBLIC, so the tests that link it parse Eigen the same way
-# (NO_PCH: the shared precompiled header was parsed without it).
-add_library(empc_online_nomalloc STATIC
-            ${PROJECT_SOURCE_DIR}/online/src/active_set_qp.cc
-            ${PROJECT_SOURCE_DIR}/online/src/parametric_qp_solver.cc
-            ${PROJECT_SOURCE_DIR}/online/src/mpc_controller.cc
-            ${PROJECT_SOURCE_DIR}/online/src/explicit_controller.cc
-            ${PROJECT_SOURCE_DIR}/online/src/point_location.cc)
-set_source_files_properties(${PROJECT_SOURCE_DIR}/online/src/point_location.cc
-                            TARGET_DIRECTORY empc_online_nomalloc
-                            PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-target_include_directories(empc_online_nomalloc PUBLIC ${PROJECT_SOURCE_DIR}/online/include)
-target_link_libraries(empc_online_nomalloc PUBLIC empc::regions Eigen3::Eigen
-                                           PRIVATE empc_build_flags)
-target_compile_definitions(empc_online_nomalloc PUBLIC EIGEN_RUNTIME_NO_MALLOC)
-
-# Unit tests + allocation proof: the solver from empc_online_nomalloc, and
+# Unit tests + allocation proof: the solver from empc_online_nomalloc (the
+# online sources with EIGEN_RUNTIME_NO_MALLOC, online/CMakeLists.txt;
+# NO_PCH: the shared precompiled header was parsed without it), and
 # support/malloc_counter.cc replaces the global operator new/delete in this
 # executable only.
 empc_add_gtest(online_active_set_qp_test
