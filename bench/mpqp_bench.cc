@@ -77,6 +77,7 @@ void Report(benchmark::State& state, const MpqpSolution& sol) {
   state.counters["qp_solves"] = static_cast<double>(s.qp_solves);
   state.counters["lp_solves"] = static_cast<double>(s.lp_solves);
   state.counters["lp_redundant"] = static_cast<double>(s.lp_redundant);
+  state.counters["inconsistent"] = static_cast<double>(s.inconsistent_regions);
   state.counters["threads"] = s.threads_used;
 }
 

@@ -68,12 +68,14 @@ double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock
 
 // Evaluation counters (qp/lp solves, redundant LPs, ray facets) of a rank.
 struct Counters {
-  long qp = 0, lp = 0, redundant = 0, ray = 0;
+  long qp = 0, lp = 0, redundant = 0, ray = 0, inconsistent = 0;
   template <class Ar>
   void serialize(Ar& ar, unsigned) {
-    ar & qp & lp & redundant & ray;
+    ar & qp & lp & redundant & ray & inconsistent;
   }
-  static Counters Of(const Workspace& ws) { return {ws.qp_solves, ws.lp_solves, ws.lp_redundant, ws.ray_facets}; }
+  static Counters Of(const Workspace& ws) {
+    return {ws.qp_solves, ws.lp_solves, ws.lp_redundant, ws.ray_facets, ws.inconsistent};
+  }
 };
 
 // What a worker needs to evaluate items: the problem and the tolerances.
@@ -270,11 +272,13 @@ class MpiExecutor final : public offline::internal::MpqpExecutor {
       total.lp += worker_counters_[r].lp;
       total.redundant += worker_counters_[r].redundant;
       total.ray += worker_counters_[r].ray;
+      total.inconsistent += worker_counters_[r].inconsistent;
     }
     sum->qp_solves += total.qp;
     sum->lp_solves += total.lp;
     sum->lp_redundant += total.redundant;
     sum->ray_facets += total.ray;
+    sum->inconsistent_regions += total.inconsistent;
   }
 
   void Finish() {
@@ -383,7 +387,7 @@ class MpiExecutor final : public offline::internal::MpqpExecutor {
 // ---- checkpoints --------------------------------------------------------
 
 constexpr const char* kCheckpointMagic = "empc-mpqp-checkpoint";
-constexpr int kCheckpointVersion = 2;
+constexpr int kCheckpointVersion = 3;
 
 // On disk a checkpoint is a fixed frame around the Boost archive, so that a
 // damaged or foreign file is rejected before any of it is deserialised (a

@@ -64,7 +64,7 @@ void serialize(Ar& ar, empc::offline::MpqpSummary& s, unsigned) {
   ar & s.regions & s.seconds & s.complete & s.stop_reason & s.frontier_left & s.qp_solves & s.lp_solves;
   ar & s.peak_bytes & s.threads_used & s.region_bytes & s.peak_rss_bytes & s.levels & s.lower_dimensional;
   ar & s.infeasible_steps & s.unresolved_steps & s.exhausted & s.facets & s.lp_redundant & s.ray_facets;
-  ar & s.facet_centres & s.thin_facets & s.natural_neighbours;
+  ar & s.facet_centres & s.thin_facets & s.natural_neighbours & s.inconsistent_regions;
 }
 
 template <class Ar>

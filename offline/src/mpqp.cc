@@ -200,8 +200,11 @@ double FacetCenter(ActiveSetLp& lp, const Eigen::MatrixXd& G, const Eigen::Vecto
   return r;
 }
 
-// Computes the region of active set W. Returns false when it is empty or
-// lower dimensional.
+// Relative tolerance of ComputeRegion's check of the law at the centre.
+constexpr double kLawCheck = 1e-8;
+
+// Computes the region of active set W. Returns false when it is empty,
+// lower dimensional, or its law fails its KKT conditions at the centre.
 bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
                    const std::vector<int>& W, const Eigen::VectorXd& s_start, RegionS* R,
                    Eigen::VectorXd* lambda_at_start) {
@@ -291,6 +294,39 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   const double radius =
       internal::ChebyshevBall(ws.lp, G, h, en, s_start, 1.0, &xc, &ws.Gext, &ws.hext, &ws.en_ext);
   if (!(radius >= o.min_radius)) return false;
+  // The law's own KKT conditions at the centre, from the problem's data:
+  // with the multipliers lambda = AHA_WW^-1 (P_o,W theta + q_o,W) and the
+  // optimiser z = Zu theta + zu - H^-1 A_W' lambda as stored (theta the
+  // centre), every row outside W must hold, A_i z <= b_i + B_i theta, and
+  // lambda >= 0, both to 1e-8 relative to the terms. The rows above say
+  // the centre lies inside by its radius, and they do for a well
+  // conditioned W. But for a nearly dependent W (multipliers ~1e7, slivers
+  // of radius ~1e-7) they can be so far off that the stored law breaks
+  // a constraint by O(1) at the centre (seen at N = 5: 4 of 2 000 regions
+  // of a budgeted paper-case2 table, which exact certification rejects).
+  // Such a W is no region: dropped, as a dependent one.
+  {
+    const Eigen::VectorXd th = S.ToTheta(xc);
+    Eigen::VectorXd lam, z = S.Zu_o * th + S.zu_o;
+    if (k > 0) {
+      lam = gw.solve(S.P_o(W, Eigen::all) * th + S.q_o(W));
+      z.noalias() -= S.HinvAt(Eigen::all, W) * lam;
+    }
+    const Eigen::VectorXd rhs = S.b_s + S.B_s * xc, az = S.A * z;
+    const Eigen::VectorXd zabs = z.cwiseAbs();
+    bool consistent = true;
+    for (int a = 0; a < k && consistent; ++a) consistent = lam(a) >= -kLawCheck * (1.0 + std::abs(lam(a)));
+    for (int i : notW) {
+      if (!consistent) break;
+      const double scale = 1.0 + std::abs(S.b_s(i)) + std::abs(rhs(i) - S.b_s(i)) +
+                           S.A.row(i).cwiseAbs().dot(zabs);
+      consistent = az(i) - rhs(i) <= kLawCheck * scale;
+    }
+    if (!consistent) {
+      ++ws.inconsistent;
+      return false;
+    }
+  }
   // Facets: rays from the centre along each normal mark the rows they leave
   // through (uniquely); LPs decide the rest, removing redundant rows in turn.
   const Eigen::VectorXd slack = h - G * xc;
@@ -520,6 +556,7 @@ class ThreadExecutor final : public MpqpExecutor {
       sum->lp_solves += ws.lp_solves;
       sum->lp_redundant += ws.lp_redundant;
       sum->ray_facets += ws.ray_facets;
+      sum->inconsistent_regions += ws.inconsistent;
     }
   }
 

@@ -70,6 +70,7 @@ struct Workspace {
   std::vector<char> enf;
   VertexCache vertices;  // optimal vertices of the LPs over F
   long qp_solves = 0, lp_solves = 0, lp_redundant = 0, ray_facets = 0;
+  long inconsistent = 0;  // active sets whose law fails at the centre (ComputeRegion)
 };
 // Sets up the QP of ws for S (throws std::invalid_argument on failure).
 void SetupWorkspace(const Scaled& S, Workspace& ws);

@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "empc/offline/certify.h"
+#include "empc/online/active_set_qp.h"
 #include "empc/offline/scenario.h"
 #include "offline/mpqp_test_util.h"
 
@@ -52,6 +53,46 @@ TEST(MpqpCertify, PaperCase2HorizonFiveSample) {
             << rep.failures.size() - other << "\n";
   EXPECT_EQ(other, 0) << rep.failures[0].what;
   EXPECT_EQ(rep.regions_checked, 60);
+}
+
+// The budgeted paper-case2 N = 5 table once held 4 regions (of 2 000) of
+// nearly dependent active sets (multipliers ~1e7, radius ~1e-7) whose
+// stored law broke a constraint by up to 27 at the region's own centre and
+// differed there from the QP's optimiser by up to 437; the 60-region
+// sample above missed them. Every region's centre is now checked against
+// the online QP, and the solver must have dropped such sets.
+TEST(MpqpCertify, PaperCase2LawOfEveryRegionIsTheQpsAtItsCentre) {
+  Scenario sc = LoadScenario("paper-case2");
+  sc.mpc.horizon = 5;
+  const ScenarioBox box = ScenarioDefaultBox(sc);
+  const MpqpProblem pr = MpqpFromMpc(BuildMpc(TrmsParameters{}, sc.mpc), box.theta_lb, box.theta_ub);
+  MpqpOptions o;
+  o.max_regions = 2000;
+  o.seeds = box.trajectory;
+  const MpqpSolution sol = SolveMpqp(pr, o);
+  ASSERT_EQ(sol.regions.size(), 2000u);
+  EXPECT_GT(sol.summary.inconsistent_regions, 0) << "the nearly dependent sets were not met";
+  online::ActiveSetQp qp;
+  std::string err;
+  ASSERT_TRUE(qp.Setup(pr.H, pr.A, {}, {}, &err)) << err;
+  const Eigen::VectorXd lb = Eigen::VectorXd::Constant(pr.num_constraints(), -1e20);
+  double worst = 0;
+  int worst_region = -1;
+  for (std::size_t r = 0; r < sol.regions.size(); ++r) {
+    const CriticalRegion& R = sol.regions[r];
+    const Eigen::VectorXd& c = R.chebyshev_center;
+    ASSERT_EQ(qp.Solve(pr.f + pr.F * c, lb, pr.b + pr.B * c, false), online::QpStatus::kOptimal)
+        << "region " << r;
+    const Eigen::VectorXd z = R.K * c + R.k;
+    const double e = (z - qp.solution()).cwiseAbs().maxCoeff() / (1.0 + qp.solution().cwiseAbs().maxCoeff());
+    if (e > worst) {
+      worst = e;
+      worst_region = static_cast<int>(r);
+    }
+  }
+  std::cout << "law vs QP at the 2000 centres: max error " << worst << " (region " << worst_region
+            << "), " << sol.summary.inconsistent_regions << " inconsistent sets dropped\n";
+  EXPECT_LE(worst, 1e-7) << "region " << worst_region;
 }
 
 TEST(MpqpCertify, ReportsCorruptedRegions) {

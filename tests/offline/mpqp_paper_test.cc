@@ -66,7 +66,8 @@ TEST_P(MpqpPaperN5, FullPartitionMatchesTheOnlineQp) {
   const MpqpSolution sol = SolveMpqp(pc.problem);
   const auto& s = sol.summary;
   std::cout << GetParam() << ": regions " << s.regions << " seconds " << s.seconds
-            << " unresolved " << s.unresolved_steps << " lowdim " << s.lower_dimensional << "\n";
+            << " unresolved " << s.unresolved_steps << " lowdim " << s.lower_dimensional
+            << " inconsistent " << s.inconsistent_regions << "\n";
   EXPECT_TRUE(s.exhausted);
   // Unresolved steps end in slivers thinner than min_radius; few of them.
   EXPECT_LE(s.unresolved_steps, s.facets / 1000 + 1);

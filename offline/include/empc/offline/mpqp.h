@@ -149,6 +149,11 @@ struct MpqpSummary {
   /// plus the entering row / minus the leaving one) where the step's QP
   /// returned another set (degenerate facets shared by several regions).
   long natural_neighbours = 0;
+  /// Candidate active sets dropped because their law, evaluated at the
+  /// region's Chebyshev centre from the problem's data, breaks a constraint
+  /// or has a negative multiplier (beyond 1e-8 relative): nearly dependent
+  /// sets whose rounded region is not where the set is optimal.
+  long inconsistent_regions = 0;
 };
 
 struct MpqpSolution {
