@@ -376,10 +376,11 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   // with a point in its relative interior). If that is j, j is a facet;
   // otherwise the row hit joins F and j is tested again. An optimal vertex
   // of an earlier LP over F (kept while it satisfies the rows F gained)
-  // answers in place of an LP when it is optimal for g_j too (VertexCache).
-  // Each LP starts at the centre (a warm start from the previous LP's
-  // optimal vertex was measured: at most 5 % faster, and it changes which
-  // facets are found where, with more unresolved steps).
+  // answers in place of an LP when it is optimal for g_j too (VertexCache),
+  // and one past row j shows that j is no redundant row without an LP. An
+  // LP starts at the kept vertex with the largest g_j'v, with its working
+  // rows and their factor (session 18: 32 % fewer LP iterations at N = 20
+  // than from the centre), else at the centre.
   Eigen::VectorXd x(p), c(p), dir(p), gdir(r);
   Eigen::MatrixXd& Gf = ws.Gf;
   Eigen::VectorXd& hf = ws.hf;
@@ -406,11 +407,18 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   const auto clarkson = [&](int j) {
     for (int round = 0; round <= r; ++round) {
       ActiveSetLpStatus st;
-      if (const Eigen::VectorXd* v = ws.vertices.Find(c)) {
+      const internal::VertexCache::Vertex* best = ws.vertices.Best(c);
+      if (best && c.dot(best->x) >= h(j) + stop_tol) {  // a known point of F's polytope past row j
+        x = best->x;
+        st = ActiveSetLpStatus::kReached;
+      } else if (const Eigen::VectorXd* v = ws.vertices.Find(c)) {
         x = *v;
-        st = c.dot(x) >= h(j) + stop_tol ? ActiveSetLpStatus::kReached : ActiveSetLpStatus::kOptimal;
+        st = ActiveSetLpStatus::kOptimal;  // (c'v below h_j + tol: checked above)
       } else {
-        x = xc;
+        // From the best known vertex (its working rows and factor; Find
+        // found none, so it moved none), else from the centre.
+        x = best ? best->x : xc;
+        if (best) ws.lp.StartFrom(best->U, best->R, best->rows);
         ++ws.lp_solves;
         st = ws.lp.Maximize(Gf.topRows(nF), hf.head(nF), ws.enf, c, x, h(j) + stop_tol);
         if (st == ActiveSetLpStatus::kOptimal) ws.vertices.Add(ws.lp, x);

@@ -79,6 +79,22 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
   k_ = 0;
   slack_.noalias() = h - G * x;
   for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
+  if (start_work_) {
+    // A kept vertex's factor, when its rows are enabled rows tight at x
+    // (else the LP starts at x with no working row).
+    bool ok = start_U_->rows() == d && start_U_->cols() == d &&
+              static_cast<int>(start_work_->size()) <= d;
+    for (int r : *start_work_) ok = ok && r >= 0 && r < m && enabled[r] && slack_(r) <= 1e-9;
+    if (ok) {
+      work_ = *start_work_;
+      for (int r : work_) in_work_[r] = 1;
+      k_ = static_cast<int>(work_.size());
+      U_ = *start_U_;
+      R_ = *start_R_;
+    }
+    start_work_ = nullptr;
+    start_rows = nullptr;
+  }
   if (start_rows)
     for (int r : *start_rows)
       if (r >= 0 && r < m && enabled[r] && !in_work_[r] && slack_(r) <= 1e-9) AddRow(G, r);
@@ -167,6 +183,20 @@ void VertexCache::Add(const ActiveSetLp& lp, const Eigen::VectorXd& x) {
   v_[0].x = x;
   v_[0].U = lp.U_;
   v_[0].R = lp.R_;
+  v_[0].rows = lp.work_;
+}
+
+const VertexCache::Vertex* VertexCache::Best(const Eigen::VectorXd& c) const {
+  const Vertex* best = nullptr;
+  double value = -std::numeric_limits<double>::infinity();
+  for (const Vertex& v : v_) {
+    const double cv = c.dot(v.x);
+    if (cv > value) {
+      value = cv;
+      best = &v;
+    }
+  }
+  return best;
 }
 
 // R mu = U'c from the last row up, each u_i'c computed only when needed,

@@ -32,6 +32,16 @@ class ActiveSetLp {
                     Eigen::VectorXd& x, double stop_value, int max_iterations = 0,
                     const std::vector<int>* start_rows = nullptr);
   int iterations() const { return iterations_; }
+  /// The next Maximize starts with these working rows and their factor
+  /// Aw' = U R (a vertex of the same rows as VertexCache keeps it, passed
+  /// as that call's x) instead of start_rows; if a row is not an enabled
+  /// row tight at x there, it starts at x with no working row. The
+  /// arguments must outlive that call.
+  void StartFrom(const Eigen::MatrixXd& U, const Eigen::MatrixXd& R, const std::vector<int>& rows) {
+    start_U_ = &U;
+    start_R_ = &R;
+    start_work_ = &rows;
+  }
   /// Working rows at return (for warm starts).
   const std::vector<int>& working_rows() const { return work_; }
 
@@ -40,6 +50,9 @@ class ActiveSetLp {
   bool AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row);
   void RemoveRow(int pos);
 
+  const Eigen::MatrixXd* start_U_ = nullptr;
+  const Eigen::MatrixXd* start_R_ = nullptr;
+  const std::vector<int>* start_work_ = nullptr;
   std::vector<int> work_;
   std::vector<char> in_work_;
   Eigen::VectorXd slack_;
@@ -51,8 +64,9 @@ class ActiveSetLp {
 };
 
 // Optimal vertices of earlier LPs over a set of rows that only grows, most
-// recently used first (at most kSize). A vertex v whose d working rows are
-// Aw' = U R is optimal for another objective c too when R mu = U'c gives
+// recently used first (at most kSize), with their working rows (indices
+// into those rows) and factor, to start later LPs from (StartFrom). A
+// vertex v whose d working rows are Aw' = U R is optimal for another objective c too when R mu = U'c gives
 // mu >= 0 (the LP's own optimality tolerance): then max c'x = c'v, with no
 // LP. Prune() when a row is added, Clear() when the rows are replaced.
 class VertexCache {
@@ -68,12 +82,17 @@ class VertexCache {
   void Add(const ActiveSetLp& lp, const Eigen::VectorXd& x);
   /// A remembered vertex optimal for c (moved to the front), or null.
   const Eigen::VectorXd* Find(const Eigen::VectorXd& c);
-
- private:
   struct Vertex {
     Eigen::VectorXd x;
-    Eigen::MatrixXd U, R;
+    Eigen::MatrixXd U, R;  // Aw' = U R over its working rows
+    std::vector<int> rows;
   };
+  /// The remembered vertex with the largest c'v (the first on ties), or
+  /// null when none is kept; valid until the cache changes (Find moves
+  /// the vertex it returns to the front).
+  const Vertex* Best(const Eigen::VectorXd& c) const;
+
+ private:
   bool InCone(const Vertex& v, const Eigen::VectorXd& c, double tol);
   std::vector<Vertex> v_;
   Eigen::VectorXd mu_;
