@@ -37,7 +37,11 @@ void ActiveSetLp::RemoveRow(int pos) {
   for (int j = pos; j + 1 < k_; ++j) R_.col(j) = R_.col(j + 1);
   for (int j = pos; j + 1 < k_; ++j) {
     const double a = R_(j, j), b = R_(j + 1, j);
-    const double r = std::hypot(a, b);
+    // (|R_ij| is at most the norm of a working row: 1 for the mp-QP's
+    // unit rows, sqrt 2 in the Chebyshev LP, so a^2 + b^2 neither
+    // overflows nor underflows where a rotation matters; std::hypot's
+    // scaling cost 5 % of a build.)
+    const double r = std::sqrt(a * a + b * b);
     if (r == 0) continue;
     const double c = a / r, s = b / r;
     for (int col = j; col + 1 < k_; ++col) {
