@@ -66,9 +66,10 @@ class ActiveSetLp {
 // Optimal vertices of earlier LPs over a set of rows that only grows, most
 // recently used first (at most kSize), with their working rows (indices
 // into those rows) and factor, to start later LPs from (StartFrom). A
-// vertex v whose d working rows are Aw' = U R is optimal for another objective c too when R mu = U'c gives
-// mu >= 0 (the LP's own optimality tolerance): then max c'x = c'v, with no
-// LP. Prune() when a row is added, Clear() when the rows are replaced.
+// vertex v whose d working rows are Aw' = U R is optimal for another
+// objective c too when R mu = U'c gives mu >= 0 (the LP's own optimality
+// tolerance): then max c'x = c'v, with no LP. Prune() when a row is added,
+// Clear() when the rows are replaced.
 class VertexCache {
  public:
   static constexpr std::size_t kSize = 8;

@@ -5,8 +5,8 @@
 #include <iostream>
 
 #include "empc/offline/certify.h"
-#include "empc/online/active_set_qp.h"
 #include "empc/offline/scenario.h"
+#include "empc/online/active_set_qp.h"
 #include "offline/mpqp_test_util.h"
 
 namespace empc::offline {
