@@ -31,6 +31,22 @@ bool ActiveSetLp::AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row) {
   return true;
 }
 
+// p -= U (U'p): once more against every working row, when the projection
+// cancelled most of c. Near the optimum p is c minus nearly all of it (|p|
+// down to 1e-10 |c|), so its rounding error, ~1e-16 |c|, is a large part
+// of it; a step t ~ 1e10 along such a p left the working rows by t |g'p|
+// ~ 1e-7 (seen in a Chebyshev LP of a paper-case3 region: "optimal" at
+// radius -2e-7, where the region's true radius is +5.4e-7; the
+// multipliers certify the vertex only if its rows are tight). A second
+// projection makes g'p ~ 1e-16 |p| instead. (While |p| > |c| / 10 the
+// error is already ~1e-15 of |p|.)
+void ActiveSetLp::Reorthogonalise(double cnorm) {
+  if (k_ == 0 || !(p_.norm() < 0.1 * cnorm)) return;
+  auto Uk = U_.leftCols(k_);
+  uc_.head(k_).noalias() = Uk.transpose() * p_;
+  p_.noalias() -= Uk * uc_.head(k_);
+}
+
 void ActiveSetLp::RemoveRow(int pos) {
   // Delete column pos of R, restore the triangle with Givens rotations
   // applied to the rows of R and the columns of U.
@@ -115,6 +131,7 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
       cu_.head(k_).noalias() = U_.leftCols(k_).transpose() * c;
       p_ = c;
       p_.noalias() -= U_.leftCols(k_) * cu_.head(k_);
+      Reorthogonalise(cnorm);
       p_current = true;
     }
     const double pnorm = p_.norm();
@@ -176,6 +193,7 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
     if (!AddRow(G, best)) return ActiveSetLpStatus::kIterationLimit;  // numerically dependent
     cu_(k_ - 1) = U_.col(k_ - 1).dot(c);
     p_.noalias() -= cu_(k_ - 1) * U_.col(k_ - 1);
+    Reorthogonalise(cnorm);
   }
   return ActiveSetLpStatus::kIterationLimit;
 }

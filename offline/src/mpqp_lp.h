@@ -49,6 +49,7 @@ class ActiveSetLp {
   friend class VertexCache;  // reads the factor U R of an optimal vertex
   bool AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row);
   void RemoveRow(int pos);
+  void Reorthogonalise(double cnorm);  // p_ against the working rows once more, if |p_| << |c|
 
   const Eigen::MatrixXd* start_U_ = nullptr;
   const Eigen::MatrixXd* start_R_ = nullptr;
