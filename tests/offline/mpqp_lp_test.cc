@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <limits>
 #include <string>
 
 #include "mpqp_lp.h"
@@ -65,6 +66,42 @@ TEST(MpqpLp, ChebyshevLpEndsAtAVertexItsMultipliersCertify) {
       EXPECT_GE(h(i) - G.row(i).dot(centre), r - 1e-15) << "row " << i;
     }
   }
+}
+
+// A warm start from a kept vertex (ActiveSetLp::StartFrom with the
+// vertex's rows and factor) and its fallback: on the cube |x_i| <= 1,
+// max (1, 1, -1)'x is 3 at (1, 1, -1), whether the LP starts at the
+// vertex (1, 1, 1) of an earlier LP, with that vertex's working rows, or
+// at a point where those rows are not tight (then it starts with none).
+TEST(MpqpLp, StartFromAKeptVertexAndItsFallback) {
+  const int d = 3;
+  Eigen::MatrixXd G(2 * d, d);
+  G << Eigen::MatrixXd::Identity(d, d), -Eigen::MatrixXd::Identity(d, d);
+  const Eigen::VectorXd h = Eigen::VectorXd::Ones(2 * d);
+  const std::vector<char> enabled(2 * d, 1);
+  const double inf = std::numeric_limits<double>::infinity();
+  ActiveSetLp lp;
+  VertexCache cache;
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(d);
+  ASSERT_EQ(lp.Maximize(G, h, enabled, Eigen::Vector3d(1, 1, 1), x, inf), ActiveSetLpStatus::kOptimal);
+  ASSERT_LE((x - Eigen::Vector3d(1, 1, 1)).norm(), 1e-14);
+  cache.Add(lp, x);
+  const Eigen::Vector3d c(1, 1, -1);
+  const VertexCache::Vertex* v = cache.Best(c);
+  ASSERT_NE(v, nullptr);
+  EXPECT_EQ(cache.Find(c), nullptr);  // (1, 1, 1) is not optimal for c
+  // From the vertex: one multiplier to drop, one row to add.
+  x = v->x;
+  lp.StartFrom(v->U, v->R, v->rows);
+  ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, inf), ActiveSetLpStatus::kOptimal);
+  EXPECT_LE((x - Eigen::Vector3d(1, 1, -1)).norm(), 1e-14);
+  const int warm_iterations = lp.iterations();
+  // The same factor at the origin, where none of its rows is tight.
+  x.setZero();
+  lp.StartFrom(v->U, v->R, v->rows);
+  ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, inf), ActiveSetLpStatus::kOptimal);
+  EXPECT_LE((x - Eigen::Vector3d(1, 1, -1)).norm(), 1e-14);
+  EXPECT_LT(warm_iterations, lp.iterations());
 }
 
 }  // namespace
