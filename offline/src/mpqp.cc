@@ -294,24 +294,32 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   const double radius =
       internal::ChebyshevBall(ws.lp, G, h, en, s_start, 1.0, &xc, &ws.Gext, &ws.hext, &ws.en_ext);
   if (!(radius >= o.min_radius)) return false;
-  // The law's own KKT conditions at the centre, from the problem's data:
-  // with the multipliers lambda = AHA_WW^-1 (P_o,W theta + q_o,W) and the
-  // optimiser z = Zu theta + zu - H^-1 A_W' lambda as stored (theta the
-  // centre), every row outside W must hold, A_i z <= b_i + B_i theta, and
-  // lambda >= 0, both to 1e-8 relative to the terms. The rows above say
-  // the centre lies inside by its radius, and they do for a well
-  // conditioned W. But for a nearly dependent W (multipliers ~1e7, slivers
-  // of radius ~1e-7) they can be so far off that the stored law breaks
-  // a constraint by O(1) at the centre (seen at N = 5: 4 of 2 000 regions
-  // of a budgeted paper-case2 table, which exact certification rejects).
-  // Such a W is no region: dropped, as a dependent one.
+  // Laws in theta coordinates.
+  if (k > 0) {
+    R->KL = gw.solve(S.P_o(W, Eigen::all));
+    R->kl = gw.solve(S.q_o(W));
+    const Eigen::MatrixXd HA = S.HinvAt(Eigen::all, W);
+    R->K = S.Zu_o - HA * R->KL;
+    R->k = S.zu_o - HA * R->kl;
+  } else {
+    R->KL.resize(0, S.pf);
+    R->kl.resize(0);
+    R->K = S.Zu_o;
+    R->k = S.zu_o;
+  }
+  // The stored law's own KKT conditions at the centre theta, from the
+  // problem's data: the multipliers lambda = KL theta + kl must be >= 0
+  // and every row outside W must hold at z = K theta + k, A_i z <= b_i +
+  // B_i theta, both to 1e-8 relative to the terms. The rows above say the
+  // centre lies inside by its radius, and they do for a well conditioned
+  // W. But for a nearly dependent W (multipliers ~1e7, slivers of radius
+  // ~1e-7) they can be so far off that the law breaks a constraint by O(1)
+  // at the centre (seen at N = 5: 4 of 2 000 regions of a budgeted
+  // paper-case2 table, which exact certification rejects). Such a W is no
+  // region: dropped, as a dependent one.
   {
     const Eigen::VectorXd th = S.ToTheta(xc);
-    Eigen::VectorXd lam, z = S.Zu_o * th + S.zu_o;
-    if (k > 0) {
-      lam = gw.solve(S.P_o(W, Eigen::all) * th + S.q_o(W));
-      z.noalias() -= S.HinvAt(Eigen::all, W) * lam;
-    }
+    const Eigen::VectorXd lam = R->KL * th + R->kl, z = R->K * th + R->k;
     const Eigen::VectorXd rhs = S.b_s + S.B_s * xc, az = S.A * z;
     const Eigen::VectorXd zabs = z.cwiseAbs();
     bool consistent = true;
@@ -502,19 +510,6 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   }
   R->xc = xc;
   R->radius = radius;
-  // Laws in theta coordinates.
-  if (k > 0) {
-    R->KL = gw.solve(S.P_o(W, Eigen::all));
-    R->kl = gw.solve(S.q_o(W));
-    const Eigen::MatrixXd HA = S.HinvAt(Eigen::all, W);
-    R->K = S.Zu_o - HA * R->KL;
-    R->k = S.zu_o - HA * R->kl;
-  } else {
-    R->KL.resize(0, S.pf);
-    R->kl.resize(0);
-    R->K = S.Zu_o;
-    R->k = S.zu_o;
-  }
   return true;
 }
 
