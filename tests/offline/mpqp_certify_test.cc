@@ -30,15 +30,29 @@ TEST(MpqpCertify, TextbookPartitionsAreExact) {
   }
 }
 
-TEST(MpqpCertify, PaperCase2HorizonFiveSample) {
+// paper-case2 with N = 5 over its default box, budgeted at 2 000 regions
+// grown from the closed-loop trajectory.
+struct Budgeted {
+  MpqpProblem problem;
+  MpqpSolution solution;
+};
+Budgeted PaperCase2N5Budgeted() {
   Scenario sc = LoadScenario("paper-case2");
   sc.mpc.horizon = 5;
   const ScenarioBox box = ScenarioDefaultBox(sc);
-  const MpqpProblem pr = MpqpFromMpc(BuildMpc(TrmsParameters{}, sc.mpc), box.theta_lb, box.theta_ub);
+  Budgeted b;
+  b.problem = MpqpFromMpc(BuildMpc(TrmsParameters{}, sc.mpc), box.theta_lb, box.theta_ub);
   MpqpOptions o;
   o.max_regions = 2000;
   o.seeds = box.trajectory;
-  const MpqpSolution sol = SolveMpqp(pr, o);
+  b.solution = SolveMpqp(b.problem, o);
+  return b;
+}
+
+TEST(MpqpCertify, PaperCase2HorizonFiveSample) {
+  const Budgeted b = PaperCase2N5Budgeted();
+  const MpqpProblem& pr = b.problem;
+  const MpqpSolution& sol = b.solution;
   CertifyOptions co;
   co.max_regions = 60;
   co.seed = 3;
@@ -62,14 +76,9 @@ TEST(MpqpCertify, PaperCase2HorizonFiveSample) {
 // sample above missed them. Every region's centre is now checked against
 // the online QP, and the solver must have dropped such sets.
 TEST(MpqpCertify, PaperCase2LawOfEveryRegionIsTheQpsAtItsCentre) {
-  Scenario sc = LoadScenario("paper-case2");
-  sc.mpc.horizon = 5;
-  const ScenarioBox box = ScenarioDefaultBox(sc);
-  const MpqpProblem pr = MpqpFromMpc(BuildMpc(TrmsParameters{}, sc.mpc), box.theta_lb, box.theta_ub);
-  MpqpOptions o;
-  o.max_regions = 2000;
-  o.seeds = box.trajectory;
-  const MpqpSolution sol = SolveMpqp(pr, o);
+  const Budgeted b = PaperCase2N5Budgeted();
+  const MpqpProblem& pr = b.problem;
+  const MpqpSolution& sol = b.solution;
   ASSERT_EQ(sol.regions.size(), 2000u);
   EXPECT_GT(sol.summary.inconsistent_regions, 0) << "the nearly dependent sets were not met";
   online::ActiveSetQp qp;
@@ -83,8 +92,7 @@ TEST(MpqpCertify, PaperCase2LawOfEveryRegionIsTheQpsAtItsCentre) {
     const Eigen::VectorXd& c = R.chebyshev_center;
     ASSERT_EQ(qp.Solve(pr.f + pr.F * c, lb, pr.b + pr.B * c, false), online::QpStatus::kOptimal)
         << "region " << r;
-    const Eigen::VectorXd z = R.K * c + R.k;
-    const double e = (z - qp.solution()).cwiseAbs().maxCoeff() / (1.0 + qp.solution().cwiseAbs().maxCoeff());
+    const double e = testing::LawError(R, c, qp.solution());
     if (e > worst) {
       worst = e;
       worst_region = static_cast<int>(r);

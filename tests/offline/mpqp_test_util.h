@@ -125,6 +125,14 @@ inline MpqpProblem RandomProblem(std::uint64_t seed, int n, int m, int p) {
   return q;
 }
 
+// |z - z_qp|_inf / (1 + |z_qp|_inf): how far region r's law at theta is
+// from the QP's optimiser z_qp there.
+inline double LawError(const CriticalRegion& r, const Eigen::VectorXd& theta,
+                       const Eigen::VectorXd& z_qp) {
+  const Eigen::VectorXd z = r.K * theta + r.k;
+  return (z - z_qp).cwiseAbs().maxCoeff() / (1.0 + z_qp.cwiseAbs().maxCoeff());
+}
+
 struct OracleStats {
   long points = 0, feasible = 0, infeasible = 0;
   long holes = 0;               // feasible, in no region (tolerance 1e-9)
@@ -212,9 +220,7 @@ inline OracleStats RunOracle(const MpqpProblem& pr, const std::vector<CriticalRe
     if (contain.empty()) ++st.holes;
     if (interior.size() >= 2) ++st.overlaps;
     for (int r : contain) {
-      const Eigen::VectorXd z = regions[r].K * th + regions[r].k;
-      const double e = (z - qp.solution()).cwiseAbs().maxCoeff() /
-                       (1.0 + qp.solution().cwiseAbs().maxCoeff());
+      const double e = LawError(regions[r], th, qp.solution());
       st.max_error = std::max(st.max_error, e);
       if (e > law_tol) ++st.wrong_law;
     }
