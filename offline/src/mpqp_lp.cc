@@ -7,17 +7,20 @@
 
 namespace empc::offline::internal {
 
+void ActiveSetLp::ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const {
+  auto Uk = U_.leftCols(k_);
+  coef.head(k_).noalias() = Uk.transpose() * v;
+  v.noalias() -= Uk * coef.head(k_);
+}
+
 bool ActiveSetLp::AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row) {
   const int d = static_cast<int>(G.cols());
   if (k_ >= d) return false;
   v_ = G.row(row).transpose();
-  auto Uk = U_.leftCols(k_);
-  uc_.head(k_).noalias() = Uk.transpose() * v_;
-  v_.noalias() -= Uk * uc_.head(k_);
+  ProjectOut(v_, uc_);
   // Re-orthogonalise once (classical Gram-Schmidt twice is enough).
   Eigen::VectorXd& w = gp_;  // scratch of size >= d
-  w.head(k_).noalias() = Uk.transpose() * v_;
-  v_.noalias() -= Uk * w.head(k_);
+  ProjectOut(v_, w);
   uc_.head(k_) += w.head(k_);
   const double nv = v_.norm();
   if (!(nv > 1e-12)) return false;
@@ -41,10 +44,7 @@ bool ActiveSetLp::AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row) {
 // projection makes g'p ~ 1e-16 |p| instead. (While |p| > |c| / 10 the
 // error is already ~1e-15 of |p|.)
 void ActiveSetLp::Reorthogonalise(double cnorm) {
-  if (k_ == 0 || !(p_.norm() < 0.1 * cnorm)) return;
-  auto Uk = U_.leftCols(k_);
-  uc_.head(k_).noalias() = Uk.transpose() * p_;
-  p_.noalias() -= Uk * uc_.head(k_);
+  if (k_ > 0 && p_.norm() < 0.1 * cnorm) ProjectOut(p_, uc_);  // (uc_: AddRow's scratch)
 }
 
 void ActiveSetLp::RemoveRow(int pos) {
@@ -128,9 +128,8 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
     // p = c - Aw' mu = (I - U U') c,  R mu = U' c (cu_ = U'c). A row added
     // updates both by its new column of U; a removal recomputes them.
     if (!p_current) {
-      cu_.head(k_).noalias() = U_.leftCols(k_).transpose() * c;
       p_ = c;
-      p_.noalias() -= U_.leftCols(k_) * cu_.head(k_);
+      ProjectOut(p_, cu_);  // p = c - U U'c, cu_ = U'c
       Reorthogonalise(cnorm);
       p_current = true;
     }

@@ -49,6 +49,8 @@ class ActiveSetLp {
   friend class VertexCache;  // reads the factor U R of an optimal vertex
   bool AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row);
   void RemoveRow(int pos);
+  // v -= U U'v over the k working columns; coef.head(k) = U'v.
+  void ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const;
   void Reorthogonalise(double cnorm);  // p_ against the working rows once more, if |p_| << |c|
 
   const Eigen::MatrixXd* start_U_ = nullptr;
