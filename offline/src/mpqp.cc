@@ -426,9 +426,8 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
         // From the best known vertex (its working rows and factor; Find
         // found none, so it moved none), else from the centre.
         x = best ? best->x : xc;
-        if (best) ws.lp.StartFrom(best->U, best->R, best->rows);
         ++ws.lp_solves;
-        st = ws.lp.Maximize(Gf.topRows(nF), hf.head(nF), ws.enf, c, x, h(j) + stop_tol);
+        st = ws.lp.Maximize(Gf.topRows(nF), hf.head(nF), ws.enf, c, x, h(j) + stop_tol, 0, best);
         if (st == ActiveSetLpStatus::kOptimal) ws.vertices.Add(ws.lp, x);
       }
       if (st == ActiveSetLpStatus::kOptimal) {  // redundant over F, so over all rows

@@ -80,7 +80,7 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
                                         const Eigen::Ref<const Eigen::VectorXd>& h,
                                const std::vector<char>& enabled, const Eigen::VectorXd& c,
                                Eigen::VectorXd& x, double stop_value, int max_iterations,
-                               const std::vector<int>* start_rows) {
+                               const LpVertex* start) {
   const int m = static_cast<int>(G.rows());
   const int d = static_cast<int>(G.cols());
   if (max_iterations <= 0) max_iterations = 50 + 4 * m + 10 * d;
@@ -99,25 +99,20 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
   k_ = 0;
   slack_.noalias() = h - G * x;
   for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
-  if (start_work_) {
-    // A kept vertex's factor, when its rows are enabled rows tight at x
-    // (else the LP starts at x with no working row).
-    bool ok = start_U_->rows() == d && start_U_->cols() == d &&
-              static_cast<int>(start_work_->size()) <= d;
-    for (int r : *start_work_) ok = ok && r >= 0 && r < m && enabled[r] && slack_(r) <= 1e-9;
+  if (start) {
+    // The vertex's factor, when its rows are enabled rows tight at x (else
+    // the LP starts at x with no working row).
+    bool ok = start->U.rows() == d && start->U.cols() == d && start->R.rows() == d &&
+              start->R.cols() == d && static_cast<int>(start->rows.size()) <= d;
+    for (int r : start->rows) ok = ok && r >= 0 && r < m && enabled[r] && slack_(r) <= 1e-9;
     if (ok) {
-      work_ = *start_work_;
+      work_ = start->rows;
       for (int r : work_) in_work_[r] = 1;
       k_ = static_cast<int>(work_.size());
-      U_ = *start_U_;
-      R_ = *start_R_;
+      U_ = start->U;
+      R_ = start->R;
     }
-    start_work_ = nullptr;
-    start_rows = nullptr;
   }
-  if (start_rows)
-    for (int r : *start_rows)
-      if (r >= 0 && r < m && enabled[r] && !in_work_[r] && slack_(r) <= 1e-9) AddRow(G, r);
   const double cnorm = c.norm();
   iterations_ = 0;
   int zero_steps = 0;

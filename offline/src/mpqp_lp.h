@@ -19,29 +19,28 @@ namespace empc::offline::internal {
 
 enum class ActiveSetLpStatus { kOptimal, kReached, kUnbounded, kIterationLimit };
 
+// A vertex of an LP's rows: the point, its working rows (indices into the
+// rows) and their factor Aw' = U R, as an optimal LP left them.
+struct LpVertex {
+  Eigen::VectorXd x;
+  Eigen::MatrixXd U, R;
+  std::vector<int> rows;
+};
+
 class ActiveSetLp {
  public:
   // Rows of G are the constraints (m x d). enabled[i] == 0 skips row i.
   // x: start (feasible up to tolerance), overwritten with the last iterate.
-  // Stops early with kReached once c'x >= stop_value. `start_rows` (may be
-  // null) are rows tight at x to start the working set with (a warm start
-  // from a vertex); disabled ones are skipped.
+  // Stops early with kReached once c'x >= stop_value. `start` (may be
+  // null): a vertex of the same rows at x (a warm start with its working
+  // rows and factor); when one of its rows is not an enabled row tight at
+  // x, the LP starts at x with no working row instead.
   ActiveSetLpStatus Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
                              const Eigen::Ref<const Eigen::VectorXd>& h,
                     const std::vector<char>& enabled, const Eigen::VectorXd& c,
                     Eigen::VectorXd& x, double stop_value, int max_iterations = 0,
-                    const std::vector<int>* start_rows = nullptr);
+                    const LpVertex* start = nullptr);
   int iterations() const { return iterations_; }
-  /// The next Maximize starts with these working rows and their factor
-  /// Aw' = U R (a vertex of the same rows as VertexCache keeps it, passed
-  /// as that call's x) instead of start_rows; if a row is not an enabled
-  /// row tight at x there, it starts at x with no working row. The
-  /// arguments must outlive that call.
-  void StartFrom(const Eigen::MatrixXd& U, const Eigen::MatrixXd& R, const std::vector<int>& rows) {
-    start_U_ = &U;
-    start_R_ = &R;
-    start_work_ = &rows;
-  }
   /// Working rows at return (for warm starts).
   const std::vector<int>& working_rows() const { return work_; }
 
@@ -53,9 +52,6 @@ class ActiveSetLp {
   void ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const;
   void Reorthogonalise(double cnorm);  // p_ against the working rows once more, if |p_| << |c|
 
-  const Eigen::MatrixXd* start_U_ = nullptr;
-  const Eigen::MatrixXd* start_R_ = nullptr;
-  const std::vector<int>* start_work_ = nullptr;
   std::vector<int> work_;
   std::vector<char> in_work_;
   Eigen::VectorXd slack_;
@@ -68,7 +64,8 @@ class ActiveSetLp {
 
 // Optimal vertices of earlier LPs over a set of rows that only grows, most
 // recently used first (at most kSize), with their working rows (indices
-// into those rows) and factor, to start later LPs from (StartFrom). A
+// into those rows) and factor, to start later LPs from (Maximize's
+// `start`). A
 // vertex v whose d working rows are Aw' = U R is optimal for another
 // objective c too when R mu = U'c gives mu >= 0 (the LP's own optimality
 // tolerance): then max c'x = c'v, with no LP. Prune() when a row is added,
@@ -86,11 +83,7 @@ class VertexCache {
   void Add(const ActiveSetLp& lp, const Eigen::VectorXd& x);
   /// A remembered vertex optimal for c (moved to the front), or null.
   const Eigen::VectorXd* Find(const Eigen::VectorXd& c);
-  struct Vertex {
-    Eigen::VectorXd x;
-    Eigen::MatrixXd U, R;  // Aw' = U R over its working rows
-    std::vector<int> rows;
-  };
+  using Vertex = LpVertex;
   /// The remembered vertex with the largest c'v (the first on ties), or
   /// null when none is kept; valid until the cache changes (Find moves
   /// the vertex it returns to the front).

@@ -68,8 +68,8 @@ TEST(MpqpLp, ChebyshevLpEndsAtAVertexItsMultipliersCertify) {
   }
 }
 
-// A warm start from a kept vertex (ActiveSetLp::StartFrom with the
-// vertex's rows and factor) and its fallback: on the cube |x_i| <= 1,
+// A warm start from a kept vertex (Maximize's `start`: the vertex's rows
+// and factor) and its fallback: on the cube |x_i| <= 1,
 // max (1, 1, -1)'x is 3 at (1, 1, -1), whether the LP starts at the
 // vertex (1, 1, 1) of an earlier LP, with that vertex's working rows, or
 // at a point where those rows are not tight (then it starts with none).
@@ -92,14 +92,12 @@ TEST(MpqpLp, StartFromAKeptVertexAndItsFallback) {
   EXPECT_EQ(cache.Find(c), nullptr);  // (1, 1, 1) is not optimal for c
   // From the vertex: one multiplier to drop, one row to add.
   x = v->x;
-  lp.StartFrom(v->U, v->R, v->rows);
-  ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, inf), ActiveSetLpStatus::kOptimal);
+  ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, inf, 0, v), ActiveSetLpStatus::kOptimal);
   EXPECT_LE((x - Eigen::Vector3d(1, 1, -1)).norm(), 1e-14);
   const int warm_iterations = lp.iterations();
   // The same factor at the origin, where none of its rows is tight.
   x.setZero();
-  lp.StartFrom(v->U, v->R, v->rows);
-  ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, inf), ActiveSetLpStatus::kOptimal);
+  ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, inf, 0, v), ActiveSetLpStatus::kOptimal);
   EXPECT_LE((x - Eigen::Vector3d(1, 1, -1)).norm(), 1e-14);
   EXPECT_LT(warm_iterations, lp.iterations());
 }
