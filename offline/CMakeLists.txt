@@ -27,6 +27,7 @@ add_library(empc_offline
   src/qp_batch.cc
   src/mpqp.cc
   src/mpqp_lp.cc
+  src/mpqp_kernels.cc
   src/mpqp_problem.cc
   src/mpqp_certify.cc
   src/table_builder.cc

@@ -20,6 +20,7 @@
 
 #include "empc/online/active_set_qp.h"
 #include "mpqp_internal.h"
+#include "mpqp_kernels.h"
 #include "mpqp_lp.h"
 #include "parallel_for.h"
 
@@ -342,34 +343,32 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   // at N = 20: allocating it per region showed in the profile).
   if (ws.gram.rows() < r) ws.gram.resize(r + 16, r + 16);
   auto GG = ws.gram.topLeftCorner(r, r);
-  GG.noalias() = G * G.transpose();
-  std::vector<Eigen::VectorXd> fpoint(r);
-  // The row first hit along x0 + t d (t > 0), given gd_i = g_i'd, over the
-  // rows `use` admits, when it is hit uniquely (-1 on a tie or no hit); *t1
-  // its exit time. A division only for a row that beats the second best.
-  const auto first_hit = [&](const double* gd, auto use, double* t1) {
-    *t1 = std::numeric_limits<double>::infinity();
-    double t2 = *t1;
-    int a1 = -1;
-    for (int i = 0; i < r; ++i) {
-      const double g = gd[i];
-      if (g <= 1e-12 || !(slack(i) < t2 * g) || !use(i)) continue;
-      const double t = slack(i) / g;
-      if (t < *t1) {
-        t2 = *t1;
-        *t1 = t;
-        a1 = i;
-      } else if (t < t2) {
-        t2 = t;
-      }
+  {
+    // GG = G G', its lower triangle a column at a time (G's rows i >= j
+    // times g_j), then mirrored: half the products of G * G'.
+    Eigen::VectorXd& gj = ws.row_scratch;
+    gj.resize(p);
+    const Eigen::Index ld = ws.gram.rows();
+    for (int j = 0; j < r; ++j) {
+      gj = G.row(j).transpose();
+      MatVec(G.data() + j, G.outerStride(), r - j, p, gj.data(), ws.gram.data() + j * ld + j);
     }
-    return t2 > *t1 * (1 + 1e-7) + 1e-12 ? a1 : -1;
+    GG.triangularView<Eigen::StrictlyUpper>() = GG.transpose();
+  }
+  std::vector<Eigen::VectorXd> fpoint(r);
+  // The row first hit along xc + t d (t > 0), given gd_i = g_i'd, over the
+  // enabled rows (null: all) and row `also`, when it is hit uniquely (-1 on
+  // a tie or no hit); *t1 its exit time.
+  Eigen::VectorXd& ratios = ws.ratio_scratch;
+  if (ratios.size() < r + 3) ratios.resize(r + 3);
+  const auto first_hit = [&](const double* gd, const char* enabled, int also, double* t1) {
+    return FirstHit(gd, slack.data(), r, enabled, also, ratios.data(), t1);
   };
   // inF: the facets known so far (the set F below); first those a ray hits.
   std::vector<char> inF(r, 0);
   for (int j = 0; j < r; ++j) {
     double t1;
-    const int a1 = first_hit(GG.col(j).data(), [](int) { return true; }, &t1);
+    const int a1 = first_hit(GG.col(j).data(), nullptr, -1, &t1);
     if (a1 >= 0 && !inF[a1]) {
       inF[a1] = 1;
       ++ws.ray_facets;
@@ -437,9 +436,9 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
       if (st != ActiveSetLpStatus::kReached) return false;
       // Shoot from the centre towards x (x is past row j, inside F).
       dir = x - xc;
-      gdir.noalias() = G * dir;
+      MatVec(G.data(), G.outerStride(), r, p, dir.data(), gdir.data());
       double t1;
-      const int a1 = first_hit(gdir.data(), [&](int i) { return en[i] || i == j; }, &t1);
+      const int a1 = first_hit(gdir.data(), en.data(), j, &t1);
       if (a1 < 0 || !(t1 < 1.0) || inF[a1]) return false;
       fpoint[a1] = xc + t1 * dir;
       ++ws.ray_facets;
@@ -495,7 +494,7 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     st.point = fpoint[j];
     st.normal = G.row(j).transpose();
     double room = std::numeric_limits<double>::infinity();
-    gdir.noalias() = G * st.point;
+    MatVec(G.data(), G.outerStride(), r, p, st.point.data(), gdir.data());
     for (int i = 0; i < r; ++i) {
       if (i == j || !en[i]) continue;
       const double dot = GG(i, j);

@@ -65,6 +65,8 @@ struct Workspace {
   Eigen::VectorXd hext;
   std::vector<char> en_ext;
   Eigen::MatrixXd gram;  // ComputeRegion's row Gram matrix (top-left r x r)
+  Eigen::VectorXd row_scratch;  // ComputeRegion: one row of G, contiguous
+  Eigen::VectorXd ratio_scratch;  // ComputeRegion: FirstHit's ratios
   Eigen::MatrixXd Gf;  // Clarkson's facet rows (ComputeRegion)
   Eigen::VectorXd hf;
   std::vector<char> enf;

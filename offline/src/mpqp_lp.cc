@@ -5,15 +5,60 @@
 #include <cmath>
 #include <limits>
 
+#include "mpqp_kernels.h"
+
 namespace empc::offline::internal {
 
-void ActiveSetLp::ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const {
-  auto Uk = U_.leftCols(k_);
-  coef.head(k_).noalias() = Uk.transpose() * v;
-  v.noalias() -= Uk * coef.head(k_);
+// v -= U U'v with v held in NB vector registers (d <= 4 NB): the k dot
+// products, then the k updates, without v going through memory in
+// between. U's columns are read 4 NB at a time: past row d a read runs
+// into the next column, or into the zero column that pads U (see
+// Maximize); those lanes meet v's zero padding in the dot products and are
+// never stored.
+template <int NB>
+__attribute__((always_inline)) inline void ProjectOutRegs(const double* U, int d, int k,
+                                                          double* v, double* coef) {
+  double buf[4 * NB] = {};
+  for (int i = 0; i < d; ++i) buf[i] = v[i];
+  V4 r[NB];
+  for (int b = 0; b < NB; ++b) r[b] = EMPC_LD4(buf + 4 * b);
+  for (int j = 0; j < k; ++j) {
+    const double* u = U + static_cast<Eigen::Index>(j) * d;
+    V4 acc = EMPC_LD4(u) * r[0];
+    for (int b = 1; b < NB; ++b) acc += EMPC_LD4(u + 4 * b) * r[b];
+    coef[j] = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+  }
+  for (int j = 0; j < k; ++j) {
+    const double* u = U + static_cast<Eigen::Index>(j) * d;
+    const double cj = coef[j];
+    const V4 cv = {cj, cj, cj, cj};
+    for (int b = 0; b < NB; ++b) r[b] -= cv * EMPC_LD4(u + 4 * b);
+  }
+  for (int b = 0; b < NB; ++b) *reinterpret_cast<V4*>(buf + 4 * b) = r[b];
+  for (int i = 0; i < d; ++i) v[i] = buf[i];
 }
 
-bool ActiveSetLp::AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row) {
+EMPC_MPQP_CLONES void ActiveSetLp::ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const {
+  const int d = static_cast<int>(U_.rows());
+  const double* U = U_.data();
+  double* vd = v.data();
+  if (k_ == 0) return;
+  switch (d <= 3 ? 0 : (d + 3) / 4) {  // (d >= 4: the over-read stays in U, see Maximize)
+    case 1: return ProjectOutRegs<1>(U, d, k_, vd, coef.data());
+    case 2: return ProjectOutRegs<2>(U, d, k_, vd, coef.data());
+    case 3: return ProjectOutRegs<3>(U, d, k_, vd, coef.data());
+    case 4: return ProjectOutRegs<4>(U, d, k_, vd, coef.data());
+    default: break;
+  }
+  for (int j = 0; j < k_; ++j) coef(j) = Dot(U + static_cast<Eigen::Index>(j) * d, vd, d);
+  for (int j = 0; j < k_; ++j) {
+    const double* u = U + static_cast<Eigen::Index>(j) * d;
+    const double cj = coef(j);
+    for (int i = 0; i < d; ++i) vd[i] -= cj * u[i];
+  }
+}
+
+EMPC_MPQP_CLONES bool ActiveSetLp::AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row) {
   const int d = static_cast<int>(G.cols());
   if (k_ >= d) return false;
   v_ = G.row(row).transpose();
@@ -47,7 +92,7 @@ void ActiveSetLp::Reorthogonalise(double cnorm) {
   if (k_ > 0 && p_.norm() < 0.1 * cnorm) ProjectOut(p_, uc_);  // (uc_: AddRow's scratch)
 }
 
-void ActiveSetLp::RemoveRow(int pos) {
+EMPC_MPQP_CLONES void ActiveSetLp::RemoveRow(int pos) {
   // Delete column pos of R, restore the triangle with Givens rotations
   // applied to the rows of R and the columns of U.
   for (int j = pos; j + 1 < k_; ++j) R_.col(j) = R_.col(j + 1);
@@ -76,7 +121,7 @@ void ActiveSetLp::RemoveRow(int pos) {
   work_.erase(work_.begin() + pos);
 }
 
-ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
+EMPC_MPQP_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
                                         const Eigen::Ref<const Eigen::VectorXd>& h,
                                const std::vector<char>& enabled, const Eigen::VectorXd& c,
                                Eigen::VectorXd& x, double stop_value, int max_iterations,
@@ -85,7 +130,9 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
   const int d = static_cast<int>(G.cols());
   if (max_iterations <= 0) max_iterations = 50 + 4 * m + 10 * d;
   if (U_.rows() != d) {
-    U_.resize(d, d);
+    // One zero column past the d used: ProjectOut's 4-wide reads of the
+    // last column end there (4 ceil(d / 4) <= d + 3 <= 2 d for d >= 3).
+    U_.setZero(d, d + 1);
     R_.resize(d, d);
     uc_.resize(d);
     cu_.resize(d);
@@ -97,12 +144,14 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
   work_.clear();
   in_work_.assign(m, 0);
   k_ = 0;
-  slack_.noalias() = h - G * x;
+  slack_.resize(m);
+  MatVec(G.data(), G.outerStride(), m, d, x.data(), slack_.data());
+  slack_ = h - slack_;
   for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
   if (start) {
     // The vertex's factor, when its rows are enabled rows tight at x (else
     // the LP starts at x with no working row).
-    bool ok = start->U.rows() == d && start->U.cols() == d && start->R.rows() == d &&
+    bool ok = start->U.rows() == d && start->U.cols() == d + 1 && start->R.rows() == d &&
               start->R.cols() == d && static_cast<int>(start->rows.size()) <= d;
     for (int r : start->rows) ok = ok && r >= 0 && r < m && enabled[r] && slack_(r) <= 1e-9;
     if (ok) {
@@ -132,7 +181,16 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
     if (pnorm <= 1e-11 * (1.0 + cnorm)) {
       // Stationary on the current face: c = Aw' mu. Drop a negative multiplier
       // (the most negative; Bland's smallest index after repeated zero steps).
-      mu_.head(k_) = R_.topLeftCorner(k_, k_).triangularView<Eigen::Upper>().solve(cu_.head(k_));
+      // R mu = U'c by columns: mu_i, then its column out of the rows
+      // above (no chain of dependent subtractions).
+      double* mu = mu_.data();
+      for (int i = 0; i < k_; ++i) mu[i] = cu_(i);
+      for (int i = k_ - 1; i >= 0; --i) {
+        const double* Ri = R_.data() + static_cast<Eigen::Index>(i) * d;
+        mu[i] /= Ri[i];
+        const double mi = mu[i];
+        for (int t = 0; t < i; ++t) mu[t] -= mi * Ri[t];
+      }
       int drop = -1;
       double most = -1e-12 * (1.0 + cnorm);
       for (int i = 0; i < k_; ++i) {
@@ -152,7 +210,7 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
     }
     // Ratio test.
     auto gp = gp_.head(m);
-    gp.noalias() = G * p_;
+    MatVec(G.data(), G.outerStride(), m, d, p_.data(), gp.data());
     // min over rows of slack_i / gp_i, compared as slack_i * gp_best <
     // slack_best * gp_i (both gp > 0): no division in the loop.
     double best_s = 1.0, best_g = 0.0;  // slack / gp of the best row (+inf)
@@ -185,7 +243,7 @@ ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>&
     slack_(best) = 0.0;
     zero_steps = best_t <= 1e-14 ? zero_steps + 1 : 0;
     if (!AddRow(G, best)) return ActiveSetLpStatus::kIterationLimit;  // numerically dependent
-    cu_(k_ - 1) = U_.col(k_ - 1).dot(c);
+    cu_(k_ - 1) = Dot(U_.col(k_ - 1).data(), c.data(), d);
     p_.noalias() -= cu_(k_ - 1) * U_.col(k_ - 1);
     Reorthogonalise(cnorm);
   }
@@ -217,11 +275,11 @@ const VertexCache::Vertex* VertexCache::Best(const Eigen::VectorXd& c) const {
 
 // R mu = U'c from the last row up, each u_i'c computed only when needed,
 // abandoned at the first negative multiplier.
-bool VertexCache::InCone(const Vertex& v, const Eigen::VectorXd& c, double tol) {
+EMPC_MPQP_CLONES bool VertexCache::InCone(const Vertex& v, const Eigen::VectorXd& c, double tol) {
   const int d = static_cast<int>(c.size());
   mu_.resize(d);
   for (int i = d - 1; i >= 0; --i) {
-    double s = v.U.col(i).dot(c);
+    double s = Dot(v.U.col(i).data(), c.data(), d);
     for (int k = i + 1; k < d; ++k) s -= v.R(i, k) * mu_(k);
     mu_(i) = s / v.R(i, i);
     if (!(mu_(i) >= tol)) return false;

@@ -1,0 +1,57 @@
+// SPDX-License-Identifier: MIT
+#include "mpqp_kernels.h"
+
+#include <algorithm>
+#include <limits>
+
+namespace empc::offline::internal {
+
+EMPC_MPQP_CLONES void MatVec(const double* G, Eigen::Index ld, int m, int d, const double* x,
+                             double* y) {
+  for (int i = 0; i < m; ++i) y[i] = 0.0;
+  for (int j = 0; j < d; ++j) {
+    const double xj = x[j];
+    const double* g = G + j * ld;
+    for (int i = 0; i < m; ++i) y[i] += g[i] * xj;
+  }
+}
+
+// Ratios for every row (+inf where a row does not count), then the two
+// smallest per vector lane, then over the lanes, then the first row at the
+// smallest: no branch per row (the branchy scan was ~5 % of a build).
+EMPC_MPQP_CLONES int FirstHit(const double* g, const double* s, int r, const char* enabled,
+                              int also, double* t, double* t1) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  const V4 inf4 = {kInf, kInf, kInf, kInf}, tiny = {1e-12, 1e-12, 1e-12, 1e-12};
+  int i = 0;
+  for (; i + 4 <= r; i += 4) {
+    const V4 gi = EMPC_LD4(g + i), q = EMPC_LD4(s + i) / gi;
+    V4 ti = gi > tiny ? q : inf4;
+    if (enabled) {
+      const V4 e = {double(enabled[i]), double(enabled[i + 1]), double(enabled[i + 2]),
+                    double(enabled[i + 3])};
+      ti = e != V4{} ? ti : inf4;
+    }
+    *reinterpret_cast<V4*>(t + i) = ti;
+  }
+  for (; i < r; ++i) t[i] = g[i] > 1e-12 && (enabled == nullptr || enabled[i]) ? s[i] / g[i] : kInf;
+  if (also >= 0 && also < r) t[also] = g[also] > 1e-12 ? s[also] / g[also] : kInf;
+  const int r4 = (r + 3) / 4 * 4;
+  for (i = r; i < r4; ++i) t[i] = kInf;
+  V4 m1 = {kInf, kInf, kInf, kInf}, m2 = m1;
+  for (i = 0; i < r4; i += 4) {
+    const V4 x = EMPC_LD4(t + i);
+    const V4 lo = x < m1 ? x : m1, hi = x < m1 ? m1 : x;
+    m1 = lo;
+    m2 = hi < m2 ? hi : m2;
+  }
+  double c[8] = {m1[0], m1[1], m1[2], m1[3], m2[0], m2[1], m2[2], m2[3]};
+  std::partial_sort(c, c + 2, c + 8);
+  *t1 = c[0];
+  if (!(c[1] > c[0] * (1 + 1e-7) + 1e-12)) return -1;  // a tie, or no row
+  for (i = 0; i < r; ++i)
+    if (t[i] == c[0]) return i;
+  return -1;
+}
+
+}  // namespace empc::offline::internal

@@ -1,0 +1,49 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+// The mp-QP solver's dense loops (private), built twice, for AVX2/FMA and
+// for the baseline, with the CPU's version picked at load time (GCC
+// target_clones, as online/ does). Not a compile flag: Eigen fixes its
+// vector width per translation unit, and it must match across them (a
+// build with only the mp-QP files at x86-64-v3 crashed). So these are
+// plain loops over raw columns, which the clones vectorise, in place of
+// Eigen's out-of-line kernels, which stay in the baseline build.
+
+#include <Eigen/Core>
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
+#define EMPC_MPQP_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define EMPC_MPQP_CLONES
+#endif
+
+namespace empc::offline::internal {
+
+typedef double V4 __attribute__((vector_size(32), aligned(8)));
+
+#define EMPC_LD4(ptr) (*reinterpret_cast<const ::empc::offline::internal::V4*>(ptr))
+
+// a'b with four partial sums (one running sum, which the compiler may not
+// reorder, would wait on each addition). Inlined into its clone callers.
+__attribute__((always_inline)) inline double Dot(const double* a, const double* b, int n) {
+  V4 acc = {0.0, 0.0, 0.0, 0.0};
+  int i = 0;
+  for (; i + 4 <= n; i += 4) acc += EMPC_LD4(a + i) * EMPC_LD4(b + i);
+  double s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+  for (; i < n; ++i) s += a[i] * b[i];
+  return s;
+}
+
+// y = G x, G column-major m x d with leading dimension ld.
+void MatVec(const double* G, Eigen::Index ld, int m, int d, const double* x, double* y);
+
+// The row a ray leaves through first: over rows i with g_i > 1e-12 (g_i
+// the row's rate along the ray, s_i >= 0 its slack at the ray's start)
+// that are enabled (`enabled` null: all; row `also` in any case), the
+// smallest s_i / g_i. Returns its row and sets *t1 to it when it is
+// unique (the second smallest is larger by 1e-7 relative + 1e-12), else
+// -1 (a tie or no such row; *t1 is then the smallest or +inf). `scratch`
+// holds at least r + 3 doubles.
+int FirstHit(const double* g, const double* s, int r, const char* enabled, int also,
+             double* scratch, double* t1);
+
+}  // namespace empc::offline::internal
