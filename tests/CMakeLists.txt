@@ -71,7 +71,8 @@ empc_add_gtest(offline_mpqp_paper_test SOURCES offline/mpqp_paper_test.cc
                LIBS empc::offline LABELS slow)
 empc_add_gtest(offline_mpqp_certify_test SOURCES offline/mpqp_certify_test.cc
                LIBS empc::offline)
-# The solver's private LP (offline/src/mpqp_lp.h), checked by LP duality.
+# The solver's private LP (offline/src/mpqp_lp.h), checked by LP duality, and its
+# kernels (mpqp_kernels.h) against plain references.
 empc_add_gtest(offline_mpqp_lp_test SOURCES offline/mpqp_lp_test.cc LIBS empc::offline)
 target_include_directories(offline_mpqp_lp_test PRIVATE ${PROJECT_SOURCE_DIR}/offline/src)
 target_compile_definitions(offline_mpqp_lp_test PRIVATE

@@ -132,6 +132,8 @@ EMPC_MPQP_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const 
   if (U_.rows() != d) {
     // One zero column past the d used: ProjectOut's 4-wide reads of the
     // last column end there (4 ceil(d / 4) <= d + 3 <= 2 d for d >= 3).
+    // What it reads there meets v's zero padding, so it must be finite
+    // (uninitialised memory could hold a NaN; the kernel test fails so).
     U_.setZero(d, d + 1);
     R_.resize(d, d);
     uc_.resize(d);

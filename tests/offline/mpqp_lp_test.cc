@@ -3,10 +3,13 @@
 // checked by LP duality, outside the LP's own bookkeeping.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <limits>
+#include <random>
 #include <string>
 
+#include "mpqp_kernels.h"
 #include "mpqp_lp.h"
 
 namespace empc::offline::internal {
@@ -100,6 +103,121 @@ TEST(MpqpLp, StartFromAKeptVertexAndItsFallback) {
   ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, inf, 0, v), ActiveSetLpStatus::kOptimal);
   EXPECT_LE((x - Eigen::Vector3d(1, 1, -1)).norm(), 1e-14);
   EXPECT_LT(warm_iterations, lp.iterations());
+}
+
+// The kernels (mpqp_kernels.h; the CPU's clone) against plain references.
+TEST(MpqpKernels, MatVecIsTheProductWithAnyLeadingDimension) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n01;
+  for (int m : {1, 3, 4, 5, 17, 85}) {
+    for (int d : {1, 2, 10, 11}) {
+      Eigen::MatrixXd big(m + 5, d);
+      for (int i = 0; i < big.size(); ++i) big.data()[i] = n01(rng);
+      Eigen::VectorXd x(d);
+      for (int i = 0; i < d; ++i) x(i) = n01(rng);
+      Eigen::VectorXd y(m);
+      MatVec(big.data() + 2, big.rows(), m, d, x.data(), y.data());  // rows 2 .. m + 1
+      const Eigen::VectorXd ref = big.middleRows(2, m) * x;
+      EXPECT_LE((y - ref).lpNorm<Eigen::Infinity>(), 1e-13 * (1 + ref.lpNorm<Eigen::Infinity>()))
+          << m << " x " << d;
+    }
+  }
+}
+
+// The unique smallest slack_i / g_i over the admitted rows with g_i > 1e-12,
+// or -1 on a tie within 1e-7 relative + 1e-12 or no such row.
+int FirstHitReference(const Eigen::VectorXd& g, const Eigen::VectorXd& s, const std::vector<char>* en,
+                      int also, double* t1) {
+  const double inf = std::numeric_limits<double>::infinity();
+  double a = inf, b = inf;
+  int best = -1;
+  for (int i = 0; i < g.size(); ++i) {
+    if (!(g(i) > 1e-12) || (en && !(*en)[i] && i != also)) continue;
+    const double t = s(i) / g(i);
+    if (t < a) {
+      b = a;
+      a = t;
+      best = i;
+    } else if (t < b) {
+      b = t;
+    }
+  }
+  *t1 = a;
+  return b > a * (1 + 1e-7) + 1e-12 ? best : -1;
+}
+
+TEST(MpqpKernels, FirstHitIsTheUniqueSmallestRatio) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n01;
+  std::uniform_real_distribution<double> u01(0, 1);
+  int hits = 0, ties = 0, none = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const int r = 1 + trial % 40;
+    Eigen::VectorXd g(r), s(r);
+    std::vector<char> en(r);
+    for (int i = 0; i < r; ++i) {
+      g(i) = trial % 7 == 0 ? -std::abs(n01(rng)) : n01(rng);  // some rays hit nothing
+      s(i) = trial % 5 == 0 ? std::floor(4 * u01(rng)) : u01(rng);  // some exact ties
+      en[i] = u01(rng) < 0.7;
+    }
+    const int also = trial % 3 == 0 ? -1 : static_cast<int>(u01(rng) * r);
+    const std::vector<char>* mask = trial % 2 ? &en : nullptr;
+    double t_ref, t;
+    const int want = FirstHitReference(g, s, mask, also, &t_ref);
+    std::vector<double> scratch(r + 3);
+    const int got = FirstHit(g.data(), s.data(), r, mask ? en.data() : nullptr, also, scratch.data(), &t);
+    ASSERT_EQ(got, want) << "trial " << trial;
+    if (want >= 0) {
+      EXPECT_EQ(t, t_ref) << "trial " << trial;
+      ++hits;
+    } else {
+      ++(std::isinf(t_ref) ? none : ties);
+    }
+  }
+  EXPECT_GT(hits, 1000);  // every outcome met
+  EXPECT_GT(ties, 50);
+  EXPECT_GT(none, 50);
+}
+
+// LPs in every dimension 1 .. 20, so every path of the projection (v in
+// 1 .. 4 vector registers, or memory beyond 16) and the zero column that
+// pads U: max c'x over a box and random cuts through its inside, from the
+// origin, checked by duality as above.
+TEST(MpqpKernels, LpOptimaInEveryDimensionAreCertifiedByTheirMultipliers) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n01;
+  ActiveSetLp lp;  // one LP object across dimensions, as a workspace's
+  for (int d = 1; d <= 20; ++d) {
+    const int m = 2 * d + 3 * d;
+    Eigen::MatrixXd G(m, d);
+    Eigen::VectorXd h(m);
+    G.topRows(d) = Eigen::MatrixXd::Identity(d, d);
+    G.middleRows(d, d) = -Eigen::MatrixXd::Identity(d, d);
+    h.head(2 * d).setOnes();
+    for (int i = 2 * d; i < m; ++i) {
+      for (int j = 0; j < d; ++j) G(i, j) = n01(rng);
+      G.row(i).normalize();
+      h(i) = 0.2 + 0.5 * std::abs(n01(rng));  // the origin stays inside
+    }
+    Eigen::VectorXd c(d);
+    for (int j = 0; j < d; ++j) c(j) = n01(rng);
+    const std::vector<char> enabled(m, 1);
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(d);
+    ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, std::numeric_limits<double>::infinity()),
+              ActiveSetLpStatus::kOptimal)
+        << "d = " << d;
+    const std::vector<int>& work = lp.working_rows();
+    ASSERT_EQ(static_cast<int>(work.size()), d) << "d = " << d;
+    Eigen::MatrixXd W(d, d);
+    for (int k = 0; k < d; ++k) {
+      W.row(k) = G.row(work[k]);
+      EXPECT_LE(std::abs(h(work[k]) - G.row(work[k]).dot(x)), 1e-12) << "d = " << d;
+    }
+    const Eigen::VectorXd mu = W.transpose().fullPivLu().solve(c);
+    EXPECT_LE((W.transpose() * mu - c).norm(), 1e-10 * (1 + c.norm())) << "d = " << d;
+    EXPECT_GE(mu.minCoeff(), -1e-12) << "d = " << d;
+    EXPECT_LE((G * x - h).maxCoeff(), 1e-12) << "d = " << d;  // feasible
+  }
 }
 
 }  // namespace
