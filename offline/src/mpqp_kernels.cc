@@ -1,7 +1,6 @@
 // SPDX-License-Identifier: MIT
 #include "mpqp_kernels.h"
 
-#include <algorithm>
 #include <limits>
 
 namespace empc::offline::internal {
@@ -45,12 +44,16 @@ EMPC_MPQP_CLONES int FirstHit(const double* g, const double* s, int r, const cha
     m1 = lo;
     m2 = hi < m2 ? hi : m2;
   }
-  double c[8] = {m1[0], m1[1], m1[2], m1[3], m2[0], m2[1], m2[2], m2[3]};
-  std::partial_sort(c, c + 2, c + 8);
-  *t1 = c[0];
-  if (!(c[1] > c[0] * (1 + 1e-7) + 1e-12)) return -1;  // a tie, or no row
+  // The two smallest of the lanes' two smallest.
+  double a = kInf, b = kInf;
+  for (const double x : {m1[0], m1[1], m1[2], m1[3], m2[0], m2[1], m2[2], m2[3]}) {
+    b = x < a ? a : (x < b ? x : b);
+    a = x < a ? x : a;
+  }
+  *t1 = a;
+  if (!(b > a * (1 + 1e-7) + 1e-12)) return -1;  // a tie, or no row
   for (i = 0; i < r; ++i)
-    if (t[i] == c[0]) return i;
+    if (t[i] == a) return i;
   return -1;
 }
 

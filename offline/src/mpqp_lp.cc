@@ -18,10 +18,19 @@ namespace empc::offline::internal {
 template <int NB>
 __attribute__((always_inline)) inline void ProjectOutRegs(const double* U, int d, int k,
                                                           double* v, double* coef) {
-  double buf[4 * NB] = {};
-  for (int i = 0; i < d; ++i) buf[i] = v[i];
+  // v into registers straight from v: whole blocks by vector loads, the
+  // last partial one by element (a copy through a stack buffer stalled on
+  // store forwarding: 16 % of this function).
+  const int whole = d / 4, rem = d - 4 * whole;
   V4 r[NB];
-  for (int b = 0; b < NB; ++b) r[b] = EMPC_LD4(buf + 4 * b);
+  for (int b = 0; b < NB; ++b) {
+    if (b < whole) {
+      r[b] = EMPC_LD4(v + 4 * b);
+    } else {
+      const double* t = v + 4 * b;
+      r[b] = V4{rem > 0 ? t[0] : 0.0, rem > 1 ? t[1] : 0.0, rem > 2 ? t[2] : 0.0, 0.0};
+    }
+  }
   for (int j = 0; j < k; ++j) {
     const double* u = U + static_cast<Eigen::Index>(j) * d;
     V4 acc = EMPC_LD4(u) * r[0];
@@ -34,8 +43,13 @@ __attribute__((always_inline)) inline void ProjectOutRegs(const double* U, int d
     const V4 cv = {cj, cj, cj, cj};
     for (int b = 0; b < NB; ++b) r[b] -= cv * EMPC_LD4(u + 4 * b);
   }
-  for (int b = 0; b < NB; ++b) *reinterpret_cast<V4*>(buf + 4 * b) = r[b];
-  for (int i = 0; i < d; ++i) v[i] = buf[i];
+  for (int b = 0; b < NB; ++b) {
+    if (b < whole) {
+      *reinterpret_cast<V4*>(v + 4 * b) = r[b];
+    } else {
+      for (int i = 0; i < rem; ++i) v[4 * b + i] = r[b][i];
+    }
+  }
 }
 
 EMPC_MPQP_CLONES void ActiveSetLp::ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const {
@@ -185,11 +199,15 @@ EMPC_MPQP_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const 
       // (the most negative; Bland's smallest index after repeated zero steps).
       // R mu = U'c by columns: mu_i, then its column out of the rows
       // above (no chain of dependent subtractions).
+      // The diagonal's reciprocals first (independent divisions, in
+      // uc_, AddRow's scratch), so the chain has none.
       double* mu = mu_.data();
+      double* inv = uc_.data();
+      for (int i = 0; i < k_; ++i) inv[i] = 1.0 / R_(i, i);
       for (int i = 0; i < k_; ++i) mu[i] = cu_(i);
       for (int i = k_ - 1; i >= 0; --i) {
         const double* Ri = R_.data() + static_cast<Eigen::Index>(i) * d;
-        mu[i] /= Ri[i];
+        mu[i] *= inv[i];
         const double mi = mu[i];
         for (int t = 0; t < i; ++t) mu[t] -= mi * Ri[t];
       }
