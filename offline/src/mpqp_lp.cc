@@ -197,10 +197,10 @@ EMPC_MPQP_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const 
     if (pnorm <= 1e-11 * (1.0 + cnorm)) {
       // Stationary on the current face: c = Aw' mu. Drop a negative multiplier
       // (the most negative; Bland's smallest index after repeated zero steps).
-      // R mu = U'c by columns: mu_i, then its column out of the rows
-      // above (no chain of dependent subtractions).
-      // The diagonal's reciprocals first (independent divisions, in
-      // uc_, AddRow's scratch), so the chain has none.
+      // R mu = U'c by columns: mu_i, then its column out of the rows above
+      // (no chain of dependent subtractions), with the diagonal's
+      // reciprocals formed first (independent divisions; uc_ is AddRow's
+      // scratch), so the chain has no division either.
       double* mu = mu_.data();
       double* inv = uc_.data();
       for (int i = 0; i < k_; ++i) inv[i] = 1.0 / R_(i, i);
