@@ -203,7 +203,11 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
       for (std::size_t j = 0; j < regions.size() && hit < 0; ++j)
         if (static_cast<int>(j) != ri && regions[j].Contains(beyond, 1e-12)) hit = static_cast<int>(j);
       if (hit < 0) {
-        fail(ri, "gap beyond facet " + std::to_string(f));
+        if (o.complete) {
+          fail(ri, "gap beyond facet " + std::to_string(f));
+        } else {
+          ++rep.facets_uncovered;  // the edge of the stored part: the fallback QP's
+        }
         continue;
       }
       Eigen::VectorXd z;
@@ -232,6 +236,7 @@ TableRegions RegionsFromTable(const regions::Table& t) {
   const Eigen::MatrixXd L = MatrixFromRowMajor(q.L, m2, p);
   const Eigen::MatrixXd U = MatrixFromRowMajor(q.U, m2, p);
   TableRegions out;
+  out.complete = t.complete;
   MpqpProblem& P = out.problem;
   P.H = MatrixFromRowMajor(q.H, n, n);
   P.f = VectorFromStd(q.f);

@@ -53,20 +53,29 @@ TEST(MpqpCertify, PaperCase2HorizonFiveSample) {
   const Budgeted b = PaperCase2N5Budgeted();
   const MpqpProblem& pr = b.problem;
   const MpqpSolution& sol = b.solution;
+  ASSERT_FALSE(sol.summary.complete);
   CertifyOptions co;
   co.max_regions = 60;
   co.seed = 3;
+  co.complete = false;  // a budgeted table
   const CertifyReport rep = CertifyRegions(pr, sol.regions, co);
-  // Budgeted table: "gap beyond facet" is expected at its frontier; every
-  // other check must pass.
-  long other = 0;
-  for (const auto& f : rep.failures)
-    if (f.what.rfind("gap beyond facet", 0) != 0) ++other;
+  // Gaps at its frontier are the edge of the stored part, not failures;
+  // every other check must pass.
   std::cout << "paper-case2 N=5: " << rep.regions_checked << " regions, " << rep.points_checked
-            << " points, max law error " << rep.max_law_error << ", frontier gaps "
-            << rep.failures.size() - other << "\n";
-  EXPECT_EQ(other, 0) << rep.failures[0].what;
+            << " points, max law error " << rep.max_law_error << ", frontier facets "
+            << rep.facets_uncovered << " of " << rep.facets_checked << "\n";
+  EXPECT_TRUE(rep.ok()) << rep.failures[0].what;
   EXPECT_EQ(rep.regions_checked, 60);
+  EXPECT_GT(rep.facets_uncovered, 0);
+  EXPECT_LT(rep.facets_uncovered, rep.facets_checked);
+  // Claimed complete, the same sample fails exactly at those facets.
+  co.complete = true;
+  const CertifyReport strict = CertifyRegions(pr, sol.regions, co);
+  long gaps = 0;
+  for (const auto& f : strict.failures) gaps += f.what.rfind("gap beyond facet", 0) == 0;
+  EXPECT_EQ(gaps, rep.facets_uncovered);
+  EXPECT_EQ(static_cast<long>(strict.failures.size()), gaps);
+  EXPECT_EQ(strict.facets_uncovered, 0);
 }
 
 // The budgeted paper-case2 N = 5 table once held 4 regions (of 2 000) of

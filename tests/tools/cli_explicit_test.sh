@@ -41,6 +41,16 @@ import json, sys
 d = json.load(open(sys.argv[1]))
 assert d["regions"] > 0 and d["trajectory_covered"] > 0, d
 PY
+# A budgeted table certifies: the facets at the edge of what it stores are
+# counted (the fallback QP serves beyond them), not failures.
+run 0 "$EMPC" build --scenario paper-case2 --horizon 3 --max-regions 100 --out "$W/c2b.empc" --quiet
+run 0 "$EMPC" certify "$W/c2b.empc" --max-regions 20 --json
+py "$W/out" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["ok"] is True and d["complete"] is False and d["failures"] == [], d
+assert 0 < d["facets_uncovered"] <= d["facets_checked"], d
+PY
 run 0 "$EMPC" sim --scenario paper-case2 --horizon 3 --duration 10 --controller explicit --table "$W/c2.empc" --out "$W/ex" --no-plot
 run 0 "$EMPC" sim --scenario paper-case2 --horizon 3 --duration 10 --controller online --out "$W/on" --no-plot
 py "$W/ex/metrics.json" <<'PY'

@@ -20,7 +20,9 @@ int RunCertify(const Argv& argv) {
                "sample of K: the region is full-dimensional (its Chebyshev centre is strictly\n"
                "inside), the stored law satisfies the KKT conditions of its active set at the\n"
                "centre and P interior points, and neighbours meet without gaps beyond F sampled\n"
-               "facets. Exits 1 and lists what fails when anything does.\n",
+               "facets. In a budgeted (incomplete) table a feasible point beyond a facet that no\n"
+               "region holds is the edge of the stored part, served by the fallback QP: counted,\n"
+               "not a failure. Exits 1 and lists what fails when anything does.\n",
                stdout),
            0;
   if (a.positional().size() != 1) throw UsageError("expected exactly one TABLE");
@@ -31,6 +33,7 @@ int RunCertify(const Argv& argv) {
   o.points_per_region = static_cast<int>(a.Integer("points", 2, 0, 1000));
   o.facets_per_region = static_cast<int>(a.Integer("facets", 2, 0, 1000));
   o.seed = static_cast<std::uint64_t>(a.Integer("seed", 1, 0, 1L << 40));
+  o.complete = tr.complete;
   const offline::CertifyReport r = offline::CertifyRegions(tr.problem, tr.regions, o);
   nlohmann::json failures = nlohmann::json::array();
   for (const auto& f : r.failures) failures.push_back({{"region", f.region}, {"what", f.what}});
@@ -40,6 +43,8 @@ int RunCertify(const Argv& argv) {
                                 {"points_checked", r.points_checked},
                                 {"facets_checked", r.facets_checked},
                                 {"facets_skipped", r.facets_skipped},
+                                {"complete", tr.complete},
+                                {"facets_uncovered", r.facets_uncovered},
                                 {"max_law_error", r.max_law_error},
                                 {"failures", failures}}
                      .dump(2)
@@ -48,6 +53,9 @@ int RunCertify(const Argv& argv) {
     std::printf("%s: %ld regions, %ld points, %ld facets checked exactly; max law error %.2e; %s\n",
                 a.positional()[0].c_str(), r.regions_checked, r.points_checked, r.facets_checked,
                 r.max_law_error, r.ok() ? "certified" : "FAILURES:");
+    if (!tr.complete)
+      std::printf("  budgeted table: %ld of the facets checked border the part not stored (the fallback QP serves it)\n",
+                  r.facets_uncovered);
     for (const auto& f : r.failures) std::printf("  region %d: %s\n", f.region, f.what.c_str());
   }
   return r.ok() ? 0 : 1;

@@ -13,7 +13,11 @@
 ///  - no gap across sampled facets: just beyond a facet's point (projection
 ///    of the centre onto it, when it lies in the facet) some region contains
 ///    the point and its active set is exactly optimal there, or the QP is
-///    infeasible there (checked by the online QP in floating point).
+///    infeasible there (checked by the online QP in floating point). For
+///    regions that do not claim to cover the domain (a budgeted table,
+///    `complete` false) a feasible point beyond a facet that no region
+///    holds is the edge of the stored part, where the controller falls back
+///    to the QP: counted in `facets_uncovered`, not a failure.
 
 #include <cstdint>
 #include <string>
@@ -31,6 +35,10 @@ struct CertifyOptions {
   double law_tolerance = 1e-7;   ///< |z_stored - z_exact|_inf / (1 + |z_exact|_inf)
   double facet_step = 1e-7;      ///< step beyond a facet (theta units, times 1 + |theta|)
   std::uint64_t seed = 1;
+  /// The regions claim every feasible theta of the domain (a complete
+  /// partition): a gap beyond a facet is then a failure. False for a
+  /// budgeted table, whose gaps are the edge of what it stores.
+  bool complete = true;
 };
 
 struct CertifyFailure {
@@ -40,6 +48,9 @@ struct CertifyFailure {
 
 struct CertifyReport {
   long regions_checked = 0, points_checked = 0, facets_checked = 0, facets_skipped = 0;
+  /// Facets (of those checked) beyond which no region holds the feasible
+  /// point: the stored part ends there (only when !complete).
+  long facets_uncovered = 0;
   double max_law_error = 0;
   std::vector<CertifyFailure> failures;
   bool ok() const { return failures.empty(); }
@@ -59,6 +70,7 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
 struct TableRegions {
   MpqpProblem problem;
   std::vector<CriticalRegion> regions;
+  bool complete = false;  ///< the table's own flag (CertifyOptions::complete)
 };
 TableRegions RegionsFromTable(const regions::Table& table);
 
