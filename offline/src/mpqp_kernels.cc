@@ -5,7 +5,7 @@
 
 namespace empc::offline::internal {
 
-EMPC_MPQP_CLONES void MatVec(const double* G, Eigen::Index ld, int m, int d, const double* x,
+EMPC_CPU_CLONES void MatVec(const double* G, Eigen::Index ld, int m, int d, const double* x,
                              double* y) {
   for (int i = 0; i < m; ++i) y[i] = 0.0;
   for (int j = 0; j < d; ++j) {
@@ -18,7 +18,7 @@ EMPC_MPQP_CLONES void MatVec(const double* G, Eigen::Index ld, int m, int d, con
 // Ratios for every row (+inf where a row does not count), then the two
 // smallest per vector lane, then over the lanes, then the first row at the
 // smallest: no branch per row (the branchy scan was ~5 % of a build).
-EMPC_MPQP_CLONES int FirstHit(const double* g, const double* s, int r, const char* enabled,
+EMPC_CPU_CLONES int FirstHit(const double* g, const double* s, int r, const char* enabled,
                               int also, double* t, double* t1) {
   constexpr double kInf = std::numeric_limits<double>::infinity();
   const V4 inf4 = {kInf, kInf, kInf, kInf}, tiny = {1e-12, 1e-12, 1e-12, 1e-12};

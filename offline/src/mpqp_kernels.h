@@ -1,26 +1,21 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 // The mp-QP solver's dense loops (private), built twice, for AVX2/FMA and
-// for the baseline, with the CPU's version picked at load time (GCC
-// target_clones, as online/ does). Not a compile flag: Eigen fixes its
-// vector width per translation unit, and it must match across them (a
-// build with only the mp-QP files at x86-64-v3 crashed). So these are
-// plain loops over raw columns, which the clones vectorise, in place of
-// Eigen's out-of-line kernels, which stay in the baseline build.
+// for the baseline, with the CPU's version picked at load time
+// (EMPC_CPU_CLONES, empc/online/vector4.h, as online/ does). Not a
+// compile flag: Eigen fixes its vector width per translation unit, and it
+// must match across them (a build with only the mp-QP files at x86-64-v3
+// crashed). So these are plain loops over raw columns, which the clones
+// vectorise, in place of Eigen's out-of-line kernels, which stay in the
+// baseline build.
 
 #include <Eigen/Core>
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
-#define EMPC_MPQP_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define EMPC_MPQP_CLONES
-#endif
+#include "empc/online/vector4.h"
 
 namespace empc::offline::internal {
 
-typedef double V4 __attribute__((vector_size(32), aligned(8)));
-
-#define EMPC_LD4(ptr) (*reinterpret_cast<const ::empc::offline::internal::V4*>(ptr))
+using simd::V4;
 
 // a'b with four partial sums (one running sum, which the compiler may not
 // reorder, would wait on each addition). Inlined into its clone callers.

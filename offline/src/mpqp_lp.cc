@@ -52,7 +52,7 @@ __attribute__((always_inline)) inline void ProjectOutRegs(const double* U, int d
   }
 }
 
-EMPC_MPQP_CLONES void ActiveSetLp::ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const {
+EMPC_CPU_CLONES void ActiveSetLp::ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const {
   const int d = static_cast<int>(U_.rows());
   const double* U = U_.data();
   double* vd = v.data();
@@ -72,7 +72,7 @@ EMPC_MPQP_CLONES void ActiveSetLp::ProjectOut(Eigen::VectorXd& v, Eigen::VectorX
   }
 }
 
-EMPC_MPQP_CLONES bool ActiveSetLp::AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row) {
+EMPC_CPU_CLONES bool ActiveSetLp::AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row) {
   const int d = static_cast<int>(G.cols());
   if (k_ >= d) return false;
   v_ = G.row(row).transpose();
@@ -106,7 +106,7 @@ void ActiveSetLp::Reorthogonalise(double cnorm) {
   if (k_ > 0 && p_.norm() < 0.1 * cnorm) ProjectOut(p_, uc_);  // (uc_: AddRow's scratch)
 }
 
-EMPC_MPQP_CLONES void ActiveSetLp::RemoveRow(int pos) {
+EMPC_CPU_CLONES void ActiveSetLp::RemoveRow(int pos) {
   // Delete column pos of R, restore the triangle with Givens rotations
   // applied to the rows of R and the columns of U.
   for (int j = pos; j + 1 < k_; ++j) R_.col(j) = R_.col(j + 1);
@@ -135,7 +135,7 @@ EMPC_MPQP_CLONES void ActiveSetLp::RemoveRow(int pos) {
   work_.erase(work_.begin() + pos);
 }
 
-EMPC_MPQP_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
+EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
                                         const Eigen::Ref<const Eigen::VectorXd>& h,
                                const std::vector<char>& enabled, const Eigen::VectorXd& c,
                                Eigen::VectorXd& x, double stop_value, int max_iterations,
@@ -295,7 +295,7 @@ const VertexCache::Vertex* VertexCache::Best(const Eigen::VectorXd& c) const {
 
 // R mu = U'c from the last row up, each u_i'c computed only when needed,
 // abandoned at the first negative multiplier.
-EMPC_MPQP_CLONES bool VertexCache::InCone(const Vertex& v, const Eigen::VectorXd& c, double tol) {
+EMPC_CPU_CLONES bool VertexCache::InCone(const Vertex& v, const Eigen::VectorXd& c, double tol) {
   const int d = static_cast<int>(c.size());
   mu_.resize(d);
   for (int i = d - 1; i >= 0; --i) {

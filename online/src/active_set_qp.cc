@@ -7,6 +7,8 @@
 
 #include <Eigen/Cholesky>
 
+#include "empc/online/vector4.h"
+
 namespace empc::online {
 namespace internal {
 
@@ -14,25 +16,12 @@ namespace {
 constexpr double kAbsent = 1e20;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Hot kernels. On x86-64 with GCC they are compiled twice (generic and
-// x86-64-v3 = AVX2/FMA) and picked at load time by the CPU (function
-// multiversioning), so the binary still runs on any x86-64 machine.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
-#define EMPC_QP_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define EMPC_QP_CLONES
-#endif
-// Unaligned 4-wide double vector (GCC/Clang vector extension; plain SSE2
-// pairs in the generic clone).
-typedef double V4 __attribute__((vector_size(32), aligned(8)));
-
-// Unaligned load/store of a V4 (macros: a function returning V4 would trip
-// GCC's -Wpsabi note in the generic clone).
-#define EMPC_LD4(p) (*reinterpret_cast<const V4*>(p))
-#define EMPC_ST4(p, v) (*reinterpret_cast<V4*>(p) = (v))
+// Hot kernels, built as AVX2/FMA and baseline clones picked at load time
+// (empc/online/vector4.h).
+using simd::V4;
 
 // sum_i a_i b_i
-EMPC_QP_CLONES double Dot(const double* a, const double* b, int len) noexcept {
+EMPC_CPU_CLONES double Dot(const double* a, const double* b, int len) noexcept {
   V4 s0 = {0, 0, 0, 0}, s1 = {0, 0, 0, 0};
   int i = 0;
   for (; i + 8 <= len; i += 8) {
@@ -50,7 +39,7 @@ EMPC_QP_CLONES double Dot(const double* a, const double* b, int len) noexcept {
 }
 
 // y -= sum_c coef[c] * base[idx[c] * ld + offset + (0..len-1)]  (len entries)
-EMPC_QP_CLONES void MultiAxpy(double* y, int len, const double* base, long ld, const int* idx,
+EMPC_CPU_CLONES void MultiAxpy(double* y, int len, const double* base, long ld, const int* idx,
                               const double* coef, int count) noexcept {
   int c = 0;
   for (; c + 8 <= count; c += 8) {
@@ -105,7 +94,7 @@ EMPC_QP_CLONES void MultiAxpy(double* y, int len, const double* base, long ld, c
 // Blocks of four columns: solve the 4 x 4 diagonal block, then subtract the
 // four columns from the rest of x in one fused sweep (x is read and written
 // once per block, not once per column).
-EMPC_QP_CLONES void LowerSolve(const double* L, long ld, const double* inv_diag, int k,
+EMPC_CPU_CLONES void LowerSolve(const double* L, long ld, const double* inv_diag, int k,
                                 double* x) noexcept {
   int c = 0;
   for (; c + 4 <= k; c += 4) {
@@ -141,7 +130,7 @@ EMPC_QP_CLONES void LowerSolve(const double* L, long ld, const double* inv_diag,
 // L' x = b in place. Blocks of eight rows from the bottom: eight dot
 // products of L's columns with the solved tail of x in one sweep (eight
 // independent accumulator chains), then the 8 x 8 triangle.
-EMPC_QP_CLONES void UpperSolve(const double* L, long ld, const double* inv_diag, int k,
+EMPC_CPU_CLONES void UpperSolve(const double* L, long ld, const double* inv_diag, int k,
                                 double* x) noexcept {
   constexpr int kB = 8;
   int p = k - 1;
@@ -184,7 +173,7 @@ EMPC_QP_CLONES void UpperSolve(const double* L, long ld, const double* inv_diag,
 // One step of the rank-one Cholesky update (L L' + t t'): with c = r / l_ii,
 // s = t_a / l_ii, the column below the diagonal becomes (l + s t) / c and
 // t becomes c t - s l_new (len entries).
-EMPC_QP_CLONES void RotateColumn(double* col, double* t, int len, double c, double s) noexcept {
+EMPC_CPU_CLONES void RotateColumn(double* col, double* t, int len, double c, double s) noexcept {
   const double inv_c = 1.0 / c;
   for (int b = 0; b < len; ++b) {
     const double l = (col[b] + s * t[b]) * inv_c;

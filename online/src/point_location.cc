@@ -9,6 +9,8 @@
 #include <cstring>
 #include <limits>
 
+#include "empc/online/vector4.h"
+
 namespace empc::online {
 namespace {
 
@@ -19,14 +21,7 @@ constexpr int kBatch = 256;
 constexpr int kPrefetchAhead = 4;
 constexpr std::int32_t kPadRow = std::numeric_limits<std::int32_t>::min();
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
-#define EMPC_LOC_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define EMPC_LOC_CLONES
-#endif
-
-typedef double V4 __attribute__((vector_size(32), aligned(8)));
-#define EMPC_LD4(ptr) (*reinterpret_cast<const V4*>(ptr))
+using simd::V4;
 
 // v = A_b theta - c_b for one block (row sums in index order, as Locate).
 #define EMPC_BLOCK_VALUES(blk, p, theta, v)                     \
@@ -42,7 +37,7 @@ typedef double V4 __attribute__((vector_size(32), aligned(8)));
 
 // Blocks tested: count when every row holds, else -(blocks tested) (exit at
 // the first block with a row above tol).
-EMPC_LOC_CLONES int TestBlocks(const double* blk, int count, int p, int stride,
+EMPC_CPU_CLONES int TestBlocks(const double* blk, int count, int p, int stride,
                                const double* theta, double tol) noexcept {
   for (int b = 0; b < count; ++b, blk += stride) {
     V4 v;
@@ -55,7 +50,7 @@ EMPC_LOC_CLONES int TestBlocks(const double* blk, int count, int p, int stride,
 // Screen values of candidates [from, to) (from a multiple of four): the
 // screen holds each candidate's first stored row, four candidates per block
 // (lane l of block g: candidate 4 g + l); out[c - from] = that row at theta.
-EMPC_LOC_CLONES void ScreenValues(const double* screen, int from, int to, int p, int stride,
+EMPC_CPU_CLONES void ScreenValues(const double* screen, int from, int to, int p, int stride,
                                   const double* theta, double* out) noexcept {
   const double* blk = screen + static_cast<std::size_t>(from / kLanes) * stride;
   for (int c0 = from; c0 < to; c0 += kLanes, blk += stride) {
@@ -68,7 +63,7 @@ EMPC_LOC_CLONES void ScreenValues(const double* screen, int from, int to, int p,
 // As ScreenValues, but writes to out only the candidates whose screen row
 // holds (value <= tol), in order, and returns how many (a group of four
 // that all fail costs one comparison: the usual case on a miss).
-EMPC_LOC_CLONES int ScreenPassing(const double* screen, int from, int to, int p, int stride,
+EMPC_CPU_CLONES int ScreenPassing(const double* screen, int from, int to, int p, int stride,
                                   const double* theta, double tol, int* out) noexcept {
   int n = 0;
   const double* blk = screen + static_cast<std::size_t>(from / kLanes) * stride;
@@ -84,7 +79,7 @@ EMPC_LOC_CLONES int ScreenPassing(const double* screen, int from, int to, int p,
 
 // Largest row value over the blocks while it stays below `bound`; once it
 // does not, returns what it has (>= bound) without reading the rest.
-EMPC_LOC_CLONES double MaxValueBelow(const double* blk, int count, int p, int stride,
+EMPC_CPU_CLONES double MaxValueBelow(const double* blk, int count, int p, int stride,
                                      const double* theta, double bound) noexcept {
   double best = -std::numeric_limits<double>::infinity();
   for (int b = 0; b < count; ++b, blk += stride) {
@@ -104,7 +99,7 @@ EMPC_LOC_CLONES double MaxValueBelow(const double* blk, int count, int p, int st
 // product with its stored inverse (+inf for a row on fixed components
 // only, whose value cannot change: q = +inf, or NaN for a zero slack, which
 // the comparison skips, or -inf: no ball; padding: 1).
-EMPC_LOC_CLONES bool BallRadius(const double* blk, const double* inv_norms, int count, int p,
+EMPC_CPU_CLONES bool BallRadius(const double* blk, const double* inv_norms, int count, int p,
                                 int stride, const double* theta, double tol, double rounding,
                                 double* rho) noexcept {
   double best = std::numeric_limits<double>::infinity();
@@ -123,7 +118,7 @@ EMPC_LOC_CLONES bool BallRadius(const double* blk, const double* inv_norms, int 
 }
 
 // Largest row value over the blocks and its position (first of ties).
-EMPC_LOC_CLONES double MaxValue(const double* blk, int count, int p, int stride,
+EMPC_CPU_CLONES double MaxValue(const double* blk, int count, int p, int stride,
                                 const double* theta, int* where) noexcept {
   double best = -std::numeric_limits<double>::infinity();
   *where = -1;
@@ -242,7 +237,7 @@ __attribute__((always_inline)) inline int TestBlocksFT(const float* blk, int fro
   *at = count;
   return 1;
 }
-EMPC_LOC_CLONES int TestBlocksF(const float* blk, int from, int count, int p, const float* th,
+EMPC_CPU_CLONES int TestBlocksF(const float* blk, int from, int count, int p, const float* th,
                                 int* at, unsigned* undecided) noexcept {
   return EMPC_P10_DISPATCH(TestBlocksFT, blk, from, count, p, th, at, undecided);
 }
@@ -282,7 +277,7 @@ __attribute__((always_inline)) inline int BallBlocksFT(const float* blk, const f
   for (int l = 0; l < kFLanes; ++l) *rho = acc[l] < *rho ? acc[l] : *rho;
   return status;
 }
-EMPC_LOC_CLONES int BallBlocksF(const float* blk, const float* inv, int from, int count, int p,
+EMPC_CPU_CLONES int BallBlocksF(const float* blk, const float* inv, int from, int count, int p,
                                 const float* th, float* rho, int* at, unsigned* undecided) noexcept {
   return EMPC_P10_DISPATCH(BallBlocksFT, blk, inv, from, count, p, th, rho, at, undecided);
 }
@@ -318,7 +313,7 @@ __attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, i
   }
   return n;
 }
-EMPC_LOC_CLONES int ScreenPassingF(const float* screen, int from, int to, int p, int depth,
+EMPC_CPU_CLONES int ScreenPassingF(const float* screen, int from, int to, int p, int depth,
                                    int use, const float* th, int* out, int* blocks) noexcept {
   return EMPC_P10_DISPATCH(ScreenPassingFT, screen, from, to, p, depth, use, th, out, blocks);
 }
@@ -379,7 +374,7 @@ __attribute__((always_inline)) inline void ScreenLowerFT(const float* screen, in
     std::memcpy(out + (c0 - from), &lo, sizeof lo);
   }
 }
-EMPC_LOC_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int depth,
+EMPC_CPU_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int depth,
                                   const float* th, float* out) noexcept {
   EMPC_P10_DISPATCH(ScreenLowerFT, screen, from, to, p, depth, th, out);
 }
@@ -407,7 +402,7 @@ __attribute__((always_inline)) inline float MaxLowerFT(const float* blk, int cou
   for (int l = 0; l < kFLanes; ++l) best = acc[l] > best ? acc[l] : best;
   return best;
 }
-EMPC_LOC_CLONES float MaxLowerF(const float* blk, int count, int p, const float* th, float thr,
+EMPC_CPU_CLONES float MaxLowerF(const float* blk, int count, int p, const float* th, float thr,
                                 int* blocks) noexcept {
   return EMPC_P10_DISPATCH(MaxLowerFT, blk, count, p, th, thr, blocks);
 }
@@ -422,7 +417,7 @@ __attribute__((always_inline)) inline unsigned UpperReachesFT(const float* blk, 
   UpperBoundF(blk, p, th, &hi);
   return LaneBits(hi >= F8{lim, lim, lim, lim, lim, lim, lim, lim});
 }
-EMPC_LOC_CLONES unsigned UpperReachesF(const float* blk, int p, const float* th, float lim) noexcept {
+EMPC_CPU_CLONES unsigned UpperReachesF(const float* blk, int p, const float* th, float lim) noexcept {
   return EMPC_P10_DISPATCH(UpperReachesFT, blk, p, th, lim);
 }
 
