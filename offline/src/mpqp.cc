@@ -414,8 +414,9 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   const auto clarkson = [&](int j) {
     for (int round = 0; round <= r; ++round) {
       ActiveSetLpStatus st;
-      const internal::VertexCache::Vertex* best = ws.vertices.Best(c);
-      if (best && c.dot(best->x) >= h(j) + stop_tol) {  // a known point of F's polytope past row j
+      double best_value;
+      const internal::VertexCache::Vertex* best = ws.vertices.Best(c, &best_value);
+      if (best && best_value >= h(j) + stop_tol) {  // a known point of F's polytope past row j
         x = best->x;
         st = ActiveSetLpStatus::kReached;
       } else if (const Eigen::VectorXd* v = ws.vertices.Find(c)) {

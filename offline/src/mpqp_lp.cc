@@ -280,13 +280,13 @@ void VertexCache::Add(const ActiveSetLp& lp, const Eigen::VectorXd& x) {
   v_[0].rows = lp.work_;
 }
 
-const VertexCache::Vertex* VertexCache::Best(const Eigen::VectorXd& c) const {
+const VertexCache::Vertex* VertexCache::Best(const Eigen::VectorXd& c, double* value) const {
   const Vertex* best = nullptr;
-  double value = -std::numeric_limits<double>::infinity();
+  *value = -std::numeric_limits<double>::infinity();
   for (const Vertex& v : v_) {
     const double cv = c.dot(v.x);
-    if (cv > value) {
-      value = cv;
+    if (cv > *value) {
+      *value = cv;
       best = &v;
     }
   }

@@ -65,11 +65,10 @@ class ActiveSetLp {
 // Optimal vertices of earlier LPs over a set of rows that only grows, most
 // recently used first (at most kSize), with their working rows (indices
 // into those rows) and factor, to start later LPs from (Maximize's
-// `start`). A
-// vertex v whose d working rows are Aw' = U R is optimal for another
-// objective c too when R mu = U'c gives mu >= 0 (the LP's own optimality
-// tolerance): then max c'x = c'v, with no LP. Prune() when a row is added,
-// Clear() when the rows are replaced.
+// `start`). A vertex v whose d working rows are Aw' = U R is optimal for
+// another objective c too when R mu = U'c gives mu >= 0 (the LP's own
+// optimality tolerance): then max c'x = c'v, with no LP. Prune() when a
+// row is added, Clear() when the rows are replaced.
 class VertexCache {
  public:
   static constexpr std::size_t kSize = 8;
@@ -84,10 +83,10 @@ class VertexCache {
   /// A remembered vertex optimal for c (moved to the front), or null.
   const Eigen::VectorXd* Find(const Eigen::VectorXd& c);
   using Vertex = LpVertex;
-  /// The remembered vertex with the largest c'v (the first on ties), or
-  /// null when none is kept; valid until the cache changes (Find moves
-  /// the vertex it returns to the front).
-  const Vertex* Best(const Eigen::VectorXd& c) const;
+  /// The remembered vertex with the largest c'v (the first on ties), that
+  /// value in *value, or null (and -inf) when none is kept; valid until the
+  /// cache changes (Find moves the vertex it returns to the front).
+  const Vertex* Best(const Eigen::VectorXd& c, double* value) const;
 
  private:
   bool InCone(const Vertex& v, const Eigen::VectorXd& c, double tol);

@@ -90,7 +90,8 @@ TEST(MpqpLp, StartFromAKeptVertexAndItsFallback) {
   ASSERT_LE((x - Eigen::Vector3d(1, 1, 1)).norm(), 1e-14);
   cache.Add(lp, x);
   const Eigen::Vector3d c(1, 1, -1);
-  const VertexCache::Vertex* v = cache.Best(c);
+  double value;
+  const VertexCache::Vertex* v = cache.Best(c, &value);
   ASSERT_NE(v, nullptr);
   EXPECT_EQ(cache.Find(c), nullptr);  // (1, 1, 1) is not optimal for c
   // From the vertex: one multiplier to drop, one row to add.
