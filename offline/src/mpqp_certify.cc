@@ -2,20 +2,29 @@
 // Exact certification of critical regions (see certify.h).
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 #include <random>
 #include <stdexcept>
+#include <thread>
 
 #include <CGAL/Gmpq.h>
+#include <CGAL/Interval_nt.h>
+#include <Eigen/LU>
 
 #include "empc/offline/certify.h"
 #include "empc/online/active_set_qp.h"
+#include "parallel_for.h"
 
 namespace empc::offline {
 namespace {
 
 using Q = CGAL::Gmpq;
 using QVec = std::vector<Q>;
+// Interval arithmetic with outward rounding: every operation encloses the
+// exact result of its operands. Needs the FPU rounding upward, which a
+// CGAL::Protect_FPU_rounding<true> guard sets for its scope.
+using IA = CGAL::Interval_nt<false>;
 
 QVec ToQ(const Eigen::VectorXd& v) {
   QVec q(v.size());
@@ -32,12 +41,27 @@ Q Dot(const Eigen::Ref<const Eigen::RowVectorXd>& a, const QVec& x) {
 }
 
 // Strictly inside {Ath x <= bth}, exactly; the rows that pin a fixed
-// component (lb == ub) only need to hold.
-bool StrictlyInside(const CriticalRegion& r, const QVec& th, const std::vector<char>& fixed) {
+// component (lb == ub) only need to hold. Each row is first decided by
+// an interval enclosure of a'x - b (x in doubles), which settles it unless
+// the enclosure contains the value that separates the answers; only those
+// rows are evaluated in rationals.
+bool StrictlyInside(const CriticalRegion& r, const Eigen::VectorXd& x, const QVec& th,
+                    const std::vector<char>& fixed) {
   for (Eigen::Index i = 0; i < r.Ath.rows(); ++i) {
     bool pin = true;
     for (Eigen::Index j = 0; j < r.Ath.cols() && pin; ++j)
       if (r.Ath(i, j) != 0 && !fixed[j]) pin = false;
+    int decided;  // 1 holds, 0 fails, -1 the enclosure cannot tell
+    {
+      CGAL::Protect_FPU_rounding<true> upward;
+      IA v = -IA(r.bth(i));
+      for (Eigen::Index j = 0; j < r.Ath.cols(); ++j)
+        if (r.Ath(i, j) != 0) v += IA(r.Ath(i, j)) * IA(x(j));
+      decided = pin ? (v.sup() <= 0 ? 1 : v.inf() > 0 ? 0 : -1)
+                    : (v.sup() < 0 ? 1 : v.inf() >= 0 ? 0 : -1);
+    }
+    if (decided == 0) return false;
+    if (decided == 1) continue;
     const Q lhs = Dot(r.Ath.row(i), th), rhs = Q(r.bth(i));
     if (pin ? !(lhs <= rhs) : !(lhs < rhs)) return false;
   }
@@ -107,56 +131,179 @@ std::string ExactKkt(const MpqpProblem& p, const std::vector<int>& W, const QVec
   return {};
 }
 
+// The KKT system of W at theta, K x = rhs with K = [H A_W'; A_W 0] and
+// rhs = [-(f + F theta); b_W + B_W theta], enclosed by a verified solve
+// (Rump's method): with xt an approximate solution and R an approximate
+// inverse of K (both in doubles), the error e = x - xt solves
+// e = R r + (I - R K) e, r = rhs - K xt. When the row sums of |I - R K|
+// are at most alpha < 1, |e|_inf <= beta = |R r|_inf / (1 - alpha), and
+// e_i lies in (R r)_i +- rowsum_i |I - R K| beta. r, R r and I - R K are
+// computed in interval arithmetic, so the enclosure is rigorous.
+// Returns true only when the enclosure proves what ExactKkt checks: every
+// multiplier >= 0 and every other row held. Then *z_out = xt's z and
+// *z_radius bounds |z - xt's z|_inf. False (cannot tell, or K too badly
+// conditioned for the bound): the caller solves exactly.
+bool VerifiedKkt(const MpqpProblem& p, const std::vector<int>& W, const Eigen::VectorXd& th,
+                 Eigen::VectorXd* z_out, double* z_radius) {
+  const int n = p.num_variables(), k = static_cast<int>(W.size()), m = p.num_constraints();
+  const int N = n + k;
+  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(N, N);
+  K.topLeftCorner(n, n) = p.H;
+  for (int a = 0; a < k; ++a) {
+    K.block(0, n + a, n, 1) = p.A.row(W[a]).transpose();
+    K.block(n + a, 0, 1, n) = p.A.row(W[a]);
+  }
+  Eigen::VectorXd rm(N);
+  rm.head(n) = -(p.f + p.F * th);
+  for (int a = 0; a < k; ++a) rm(n + a) = p.b(W[a]) + p.B.row(W[a]).dot(th);
+  const Eigen::PartialPivLU<Eigen::MatrixXd> lu(K);
+  const Eigen::MatrixXd R = lu.inverse();
+  Eigen::VectorXd xt = lu.solve(rm);
+  xt += lu.solve(rm - K * xt);  // one step of refinement
+  if (!R.allFinite() || !xt.allFinite()) return false;
+  CGAL::Protect_FPU_rounding<true> upward;
+  std::vector<IA> x(N);
+  {
+    std::vector<IA> r(N);
+    for (int i = 0; i < N; ++i) {
+      IA v = 0;
+      if (i < n) {
+        v = -IA(p.f(i));
+        for (Eigen::Index j = 0; j < th.size(); ++j)
+          if (p.F(i, j) != 0) v -= IA(p.F(i, j)) * IA(th(j));
+      } else {
+        v = IA(p.b(W[i - n]));
+        for (Eigen::Index j = 0; j < th.size(); ++j)
+          if (p.B(W[i - n], j) != 0) v += IA(p.B(W[i - n], j)) * IA(th(j));
+      }
+      for (int j = 0; j < N; ++j)
+        if (K(i, j) != 0) v -= IA(K(i, j)) * IA(xt(j));
+      r[i] = v;
+    }
+    // Rows of C = I - R K: their sums of |C_ij| (upper bounds), and R r.
+    std::vector<double> csum(N);
+    std::vector<IA> Rr(N), c(N);
+    double alpha = 0, rr = 0;
+    for (int i = 0; i < N; ++i) {
+      for (int j = 0; j < N; ++j) c[j] = i == j ? IA(1) : IA(0);
+      IA s = 0;
+      for (int l = 0; l < N; ++l) {
+        const double ril = R(i, l);
+        if (ril == 0) continue;
+        const IA ri(ril);
+        s += ri * r[l];
+        for (int j = 0; j < N; ++j)
+          if (K(l, j) != 0) c[j] -= ri * IA(K(l, j));
+      }
+      IA sum = 0;
+      for (int j = 0; j < N; ++j) sum += CGAL::abs(c[j]);
+      csum[i] = sum.sup();
+      alpha = std::max(alpha, csum[i]);
+      Rr[i] = s;
+      rr = std::max(rr, CGAL::abs(s).sup());
+    }
+    if (!(alpha < 0.5)) return false;  // (1 - alpha) would amplify the bound
+    const double beta = (IA(rr) / (IA(1) - IA(alpha))).sup();
+    for (int i = 0; i < N; ++i) x[i] = IA(xt(i)) + Rr[i] + IA(-1, 1) * (IA(csum[i]) * IA(beta));
+  }
+  for (int a = 0; a < k; ++a)
+    if (!(x[n + a].inf() >= 0)) return false;
+  std::vector<char> inW(m, 0);
+  for (int a : W) inW[a] = 1;
+  for (int i = 0; i < m; ++i) {
+    if (inW[i]) continue;
+    IA v = -IA(p.b(i));
+    for (Eigen::Index j = 0; j < th.size(); ++j)
+      if (p.B(i, j) != 0) v -= IA(p.B(i, j)) * IA(th(j));
+    for (int j = 0; j < n; ++j)
+      if (p.A(i, j) != 0) v += IA(p.A(i, j)) * x[j];
+    if (!(v.sup() <= 0)) return false;
+  }
+  double rad = 0;
+  for (int i = 0; i < n; ++i) rad = std::max(rad, CGAL::abs(x[i] - IA(xt(i))).sup());
+  *z_out = xt.head(n);
+  *z_radius = rad;
+  return true;
+}
+
 }  // namespace
 
 CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<CriticalRegion>& regions,
                              const CertifyOptions& o) {
   if (std::string e = problem.Validate(); !e.empty()) throw std::invalid_argument(e);
-  CertifyReport rep;
   std::vector<int> order(regions.size());
   std::iota(order.begin(), order.end(), 0);
-  std::mt19937_64 rng(o.seed);
   if (o.max_regions >= 0 && o.max_regions < static_cast<int>(order.size())) {
+    std::mt19937_64 rng(o.seed);
     std::shuffle(order.begin(), order.end(), rng);
     order.resize(o.max_regions);
     std::sort(order.begin(), order.end());
   }
-  online::ActiveSetQp qp;
-  std::string err;
-  if (!qp.Setup(problem.H, problem.A, {}, {}, &err)) throw std::invalid_argument(err);
+  const int threads = std::max(1, o.threads > 0 ? o.threads : static_cast<int>(std::thread::hardware_concurrency()));
+  // One QP solver per thread (for the points beyond facets).
+  std::vector<online::ActiveSetQp> qps(threads);
+  for (auto& qp : qps) {
+    std::string err;
+    if (!qp.Setup(problem.H, problem.A, {}, {}, &err)) throw std::invalid_argument(err);
+  }
   const Eigen::VectorXd lb = Eigen::VectorXd::Constant(problem.num_constraints(), -1e20);
-  std::normal_distribution<double> nd;
   std::vector<char> fixed(problem.num_parameters(), 0);
   for (int i = 0; i < problem.num_parameters(); ++i)
     fixed[i] = problem.theta_lb(i) == problem.theta_ub(i);
-  auto fail = [&](int r, const std::string& w) { rep.failures.push_back({r, w}); };
-  auto check_law = [&](int ri, const Eigen::VectorXd& th, const QVec& thq) {
-    const CriticalRegion& R = regions[ri];
-    Eigen::VectorXd z;
-    const std::string why = ExactKkt(problem, R.active, thq, &z);
-    ++rep.points_checked;
-    if (!why.empty()) {
-      fail(ri, why);
-      return;
-    }
-    // A table may store only the first rows of the law (the first move).
-    const Eigen::Index rows = std::min<Eigen::Index>(R.K.rows(), z.size());
-    const double e = (R.K.topRows(rows) * th + R.k.head(rows) - z.head(rows)).cwiseAbs().maxCoeff() /
-                     (1.0 + z.cwiseAbs().maxCoeff());
-    rep.max_law_error = std::max(rep.max_law_error, e);
-    if (e > o.law_tolerance) fail(ri, "stored law differs from the exact optimiser by " + std::to_string(e));
-  };
-  for (int ri : order) {
+  // Each region's checks go to its own report (merged in region order) and
+  // draw from a generator seeded by (seed, region): the same report on any
+  // number of threads.
+  std::vector<CertifyReport> per(order.size());
+  internal::ParallelFor(threads, static_cast<int>(order.size()), [&](int idx, int tid) {
+    const int ri = order[idx];
+    CertifyReport& rep = per[idx];
+    online::ActiveSetQp& qp = qps[tid];
+    std::seed_seq sq{static_cast<std::uint64_t>(o.seed), static_cast<std::uint64_t>(ri)};
+    std::mt19937_64 rng(sq);
+    std::normal_distribution<double> nd;
+    auto fail = [&](int r, const std::string& w) { rep.failures.push_back({r, w}); };
+    // The KKT check of W at theta: the verified enclosure when it decides
+    // (every check that passes), else in rationals (rep.points_exact).
+    // *z_radius bounds |z - z_exact|_inf (0 when solved exactly).
+    auto kkt = [&](const std::vector<int>& W, const Eigen::VectorXd& th, const QVec& thq,
+                   Eigen::VectorXd* z, double* z_radius) -> std::string {
+      if (!o.exact_only && VerifiedKkt(problem, W, th, z, z_radius)) return {};
+      ++rep.points_exact;
+      *z_radius = 0;
+      return ExactKkt(problem, W, thq, z);
+    };
+    auto check_law = [&](const Eigen::VectorXd& th, const QVec& thq) {
+      const CriticalRegion& R = regions[ri];
+      Eigen::VectorXd z;
+      double rad = 0;
+      const std::string why = kkt(R.active, th, thq, &z, &rad);
+      ++rep.points_checked;
+      if (!why.empty()) {
+        fail(ri, why);
+        return;
+      }
+      // A table may store only the first rows of the law (the first move).
+      // With an enclosed optimiser the error is bounded from above.
+      const Eigen::Index rows = std::min<Eigen::Index>(R.K.rows(), z.size());
+      const double e = ((R.K.topRows(rows) * th + R.k.head(rows) - z.head(rows)).cwiseAbs().maxCoeff() + rad) /
+                       std::max(1.0, 1.0 + z.cwiseAbs().maxCoeff() - rad);
+      rep.max_law_error = std::max(rep.max_law_error, e);
+      if (e > o.law_tolerance) {
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "stored law differs from the exact optimiser by %.3e (relative)", e);
+        fail(ri, buf);
+      }
+    };
     const CriticalRegion& R = regions[ri];
     ++rep.regions_checked;
     const Eigen::VectorXd& c = R.chebyshev_center;
     const QVec cq = ToQ(c);
-    if (!StrictlyInside(R, cq, fixed)) {
+    if (!StrictlyInside(R, c, cq, fixed)) {
       fail(ri, "Chebyshev centre not strictly inside (not certified full-dimensional; radius " +
                    std::to_string(R.chebyshev_radius) + ")");
-      continue;
+      return;
     }
-    check_law(ri, c, cq);
+    check_law(c, cq);
     // Interior points: random directions, half-way to the boundary.
     for (int s = 0; s < o.points_per_region; ++s) {
       Eigen::VectorXd d(c.size());
@@ -168,8 +315,8 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
       if (!std::isfinite(t)) t = 1;
       const Eigen::VectorXd th = c + 0.5 * t * d;
       const QVec thq = ToQ(th);
-      if (!StrictlyInside(R, thq, fixed)) continue;
-      check_law(ri, th, thq);
+      if (!StrictlyInside(R, th, thq, fixed)) continue;
+      check_law(th, thq);
     }
     // Facets.
     int done = 0;
@@ -211,10 +358,22 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
         continue;
       }
       Eigen::VectorXd z;
-      const std::string why = ExactKkt(problem, regions[hit].active, ToQ(beyond), &z);
+      double rad;
+      const std::string why = kkt(regions[hit].active, beyond, ToQ(beyond), &z, &rad);
       if (!why.empty()) fail(hit, "beyond facet " + std::to_string(f) + " of region " +
                                       std::to_string(ri) + ": " + why);
     }
+  });
+  CertifyReport rep;
+  for (const CertifyReport& r : per) {
+    rep.regions_checked += r.regions_checked;
+    rep.points_checked += r.points_checked;
+    rep.facets_checked += r.facets_checked;
+    rep.facets_skipped += r.facets_skipped;
+    rep.facets_uncovered += r.facets_uncovered;
+    rep.points_exact += r.points_exact;
+    rep.max_law_error = std::max(rep.max_law_error, r.max_law_error);
+    rep.failures.insert(rep.failures.end(), r.failures.begin(), r.failures.end());
   }
   return rep;
 }

@@ -2,6 +2,7 @@
 // Exact (CGAL::Gmpq) certification of mp-QP partitions.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <iostream>
 
 #include "empc/offline/certify.h"
@@ -76,6 +77,31 @@ TEST(MpqpCertify, PaperCase2HorizonFiveSample) {
   EXPECT_EQ(gaps, rep.facets_uncovered);
   EXPECT_EQ(static_cast<long>(strict.failures.size()), gaps);
   EXPECT_EQ(strict.facets_uncovered, 0);
+  // Every KKT system in rationals: the same verdicts, and the enclosure's
+  // law error bound is at least the exact error (and close to it).
+  co.complete = false;
+  co.exact_only = true;
+  const CertifyReport exact = CertifyRegions(pr, sol.regions, co);
+  EXPECT_TRUE(exact.ok());
+  EXPECT_EQ(exact.points_checked, rep.points_checked);
+  EXPECT_EQ(exact.facets_checked, rep.facets_checked);
+  EXPECT_EQ(exact.facets_uncovered, rep.facets_uncovered);
+  EXPECT_GE(exact.points_exact, exact.points_checked);
+  EXPECT_LT(rep.points_exact, rep.points_checked / 10);
+  EXPECT_GE(rep.max_law_error, exact.max_law_error * (1 - 1e-6));
+  EXPECT_LE(rep.max_law_error, exact.max_law_error + 1e-10);
+  // The same report on 1 and 2 threads (each region's samples are seeded
+  // by the region).
+  co.exact_only = false;
+  co.threads = 1;
+  const CertifyReport one = CertifyRegions(pr, sol.regions, co);
+  co.threads = 2;
+  const CertifyReport two = CertifyRegions(pr, sol.regions, co);
+  EXPECT_EQ(one.points_checked, two.points_checked);
+  EXPECT_EQ(one.facets_checked, two.facets_checked);
+  EXPECT_EQ(one.facets_uncovered, two.facets_uncovered);
+  EXPECT_EQ(one.points_exact, two.points_exact);
+  EXPECT_EQ(one.max_law_error, two.max_law_error);
 }
 
 // The budgeted paper-case2 N = 5 table once held 4 regions (of 2 000) of
@@ -127,6 +153,67 @@ TEST(MpqpCertify, ReportsCorruptedRegions) {
   }
   EXPECT_TRUE(law);
   EXPECT_TRUE(kkt);
+  // A failing KKT check is always redone in rationals, and both routes
+  // report the same failures.
+  EXPECT_GT(rep.points_exact, 0);
+  CertifyOptions exact_only;
+  exact_only.exact_only = true;
+  const CertifyReport exact = CertifyRegions(pr, sol.regions, exact_only);
+  ASSERT_EQ(exact.failures.size(), rep.failures.size());
+  for (std::size_t i = 0; i < rep.failures.size(); ++i) {
+    EXPECT_EQ(exact.failures[i].region, rep.failures[i].region);
+    EXPECT_EQ(exact.failures[i].what.substr(0, 20), rep.failures[i].what.substr(0, 20));
+  }
+}
+
+// A tie the enclosure cannot decide: min 1/2 3 z^2 - 0.1 theta z s.t.
+// z <= 0.1 (the doubles), with W = {z <= 0.1}: the multiplier is
+// 0.1 (theta - 3), exactly 0 at theta = 3, where the interval products
+// 0.1 * 3 and 3 * 0.1 (0.1 is not a dyadic tenth) leave an enclosure
+// around 0; the rational solve decides that the point passes. At
+// theta = 3 -+ 2^-40 the multiplier is -+9e-14: below, the point fails
+// (the enclosure cannot prove >= 0, and the rationals say < 0); above,
+// the enclosure decides alone.
+TEST(MpqpCertify, TiesGoToRationals) {
+  MpqpProblem pr;
+  pr.H = Eigen::MatrixXd::Constant(1, 1, 3.0);
+  pr.F = Eigen::MatrixXd::Constant(1, 1, -0.1);
+  pr.f = Eigen::VectorXd::Zero(1);
+  pr.A = Eigen::MatrixXd::Identity(1, 1);
+  pr.b = Eigen::VectorXd::Constant(1, 0.1);
+  pr.B = Eigen::MatrixXd::Zero(1, 1);
+  pr.T.resize(0, 1);
+  pr.t.resize(0);
+  pr.theta_lb = Eigen::VectorXd::Constant(1, -5.0);
+  pr.theta_ub = Eigen::VectorXd::Constant(1, 5.0);
+  const auto region = [](double centre) {
+    CriticalRegion r;
+    r.active = {0};
+    r.Ath.resize(2, 1);
+    r.Ath << 1, -1;
+    r.bth.resize(2);
+    r.bth << centre + 0.125, -(centre - 0.125);
+    r.facet_kind = {kDomainFacet, kDomainFacet};
+    r.K = Eigen::MatrixXd::Zero(1, 1);
+    r.k = Eigen::VectorXd::Constant(1, 0.1);
+    r.chebyshev_center = Eigen::VectorXd::Constant(1, centre);
+    r.chebyshev_radius = 0.0625;
+    return r;
+  };
+  CertifyOptions o;
+  o.points_per_region = 0;
+  o.facets_per_region = 0;
+  const double d = std::ldexp(1.0, -40);
+  const CertifyReport tie = CertifyRegions(pr, {region(3.0)}, o);
+  EXPECT_TRUE(tie.ok()) << tie.failures[0].what;
+  EXPECT_EQ(tie.points_exact, 1);
+  const CertifyReport below = CertifyRegions(pr, {region(3.0 - d)}, o);
+  ASSERT_EQ(below.failures.size(), 1u);
+  EXPECT_NE(below.failures[0].what.find("multiplier of row 0 is negative"), std::string::npos);
+  EXPECT_EQ(below.points_exact, 1);
+  const CertifyReport above = CertifyRegions(pr, {region(3.0 + d)}, o);
+  EXPECT_TRUE(above.ok());
+  EXPECT_EQ(above.points_exact, 0);
 }
 
 }  // namespace

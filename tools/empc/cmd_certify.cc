@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
-// empc certify TABLE: exact (rational) certification of a table's regions.
+// empc certify TABLE: exact certification of a table's regions (interval
+// enclosures, rationals where they cannot decide).
 #include <cstdio>
 #include <iostream>
 
@@ -12,17 +13,21 @@
 namespace empc::cli {
 
 int RunCertify(const Argv& argv) {
-  Args a(argv, {"max-regions", "points", "facets", "seed"}, {"json"});
+  Args a(argv, {"max-regions", "points", "facets", "seed", "threads"}, {"json", "exact"});
   if (a.Has("help"))
     return std::fputs(
-               "usage: empc certify TABLE [--max-regions K] [--points P] [--facets F] [--seed S] [--json]\n\n"
-               "Checks in exact rational arithmetic (CGAL::Gmpq), for every region or a seeded\n"
+               "usage: empc certify TABLE [--max-regions K] [--points P] [--facets F] [--seed S] [--threads T] [--exact] [--json]\n\n"
+               "Checks with exact answers, for every region or a seeded\n"
                "sample of K: the region is full-dimensional (its Chebyshev centre is strictly\n"
                "inside), the stored law satisfies the KKT conditions of its active set at the\n"
                "centre and P interior points, and neighbours meet without gaps beyond F sampled\n"
                "facets. In a budgeted (incomplete) table a feasible point beyond a facet that no\n"
                "region holds is the edge of the stored part, served by the fallback QP: counted,\n"
-               "not a failure. Exits 1 and lists what fails when anything does.\n",
+               "not a failure. Exits 1 and lists what fails when anything does.\n\n"
+               "Every sign is taken from a rigorous interval enclosure (CGAL::Interval_nt; a\n"
+               "verified solve for the KKT systems) and recomputed in rationals (CGAL::Gmpq)\n"
+               "where the enclosure cannot decide it. --exact solves every KKT system in\n"
+               "rationals (same verdicts, ~50x slower).\n",
                stdout),
            0;
   if (a.positional().size() != 1) throw UsageError("expected exactly one TABLE");
@@ -34,6 +39,8 @@ int RunCertify(const Argv& argv) {
   o.facets_per_region = static_cast<int>(a.Integer("facets", 2, 0, 1000));
   o.seed = static_cast<std::uint64_t>(a.Integer("seed", 1, 0, 1L << 40));
   o.complete = tr.complete;
+  o.exact_only = a.Flag("exact");
+  o.threads = static_cast<int>(a.Integer("threads", 0, 0, 1024));
   const offline::CertifyReport r = offline::CertifyRegions(tr.problem, tr.regions, o);
   nlohmann::json failures = nlohmann::json::array();
   for (const auto& f : r.failures) failures.push_back({{"region", f.region}, {"what", f.what}});
@@ -45,6 +52,7 @@ int RunCertify(const Argv& argv) {
                                 {"facets_skipped", r.facets_skipped},
                                 {"complete", tr.complete},
                                 {"facets_uncovered", r.facets_uncovered},
+                                {"points_exact", r.points_exact},
                                 {"max_law_error", r.max_law_error},
                                 {"failures", failures}}
                      .dump(2)
@@ -53,6 +61,7 @@ int RunCertify(const Argv& argv) {
     std::printf("%s: %ld regions, %ld points, %ld facets checked exactly; max law error %.2e; %s\n",
                 a.positional()[0].c_str(), r.regions_checked, r.points_checked, r.facets_checked,
                 r.max_law_error, r.ok() ? "certified" : "FAILURES:");
+    std::printf("  KKT systems solved in rationals (the enclosure could not decide): %ld\n", r.points_exact);
     if (!tr.complete)
       std::printf("  budgeted table: %ld of the facets checked border the part not stored (the fallback QP serves it)\n",
                   r.facets_uncovered);

@@ -24,7 +24,7 @@ const Command kCommands[] = {
     {"inspect", "counts, sizes, tree depth and metadata of a table", empc::cli::RunInspect},
     {"bench", "explicit lookup vs online QP timing on the same points", empc::cli::RunBench},
     {"compare", "largest differences between two closed-loop trajectories", empc::cli::RunCompare},
-    {"certify", "exact rational certification of a table's regions", empc::cli::RunCertify},
+    {"certify", "exact certification of a table's regions", empc::cli::RunCertify},
     {"tune", "tune Q, R, sigma0 of a scenario on the nonlinear closed loop (NLopt)",
      empc::cli::RunTune},
     {"rt", "real-time loop at Ts against a plant process over UDP", empc::cli::RunRt},

@@ -18,6 +18,10 @@
 ///    `complete` false) a feasible point beyond a facet that no region
 ///    holds is the edge of the stored part, where the controller falls back
 ///    to the QP: counted in `facets_uncovered`, not a failure.
+/// "Exactly" means with exact answers: each sign is first taken from a
+/// rigorous interval enclosure (CGAL::Interval_nt, outward rounding; for
+/// the KKT systems a verified solve with an approximate inverse), and
+/// computed in rationals only where the enclosure cannot decide it.
 
 #include <cstdint>
 #include <string>
@@ -39,6 +43,16 @@ struct CertifyOptions {
   /// partition): a gap beyond a facet is then a failure. False for a
   /// budgeted table, whose gaps are the edge of what it stores.
   bool complete = true;
+  /// Solve every KKT system in rationals. By default a verified
+  /// floating-point enclosure (interval arithmetic) decides each check it
+  /// can, which is every check that passes away from exact ties, and the
+  /// rational solve runs only where the enclosure cannot tell. Both give
+  /// the same verdicts; this switch is for comparing them.
+  bool exact_only = false;
+  /// Threads over the regions (0 = hardware concurrency). Each region's
+  /// samples come from a generator seeded by (seed, region), so the report
+  /// is the same for any thread count.
+  int threads = 0;
 };
 
 struct CertifyFailure {
@@ -51,6 +65,9 @@ struct CertifyReport {
   /// Facets (of those checked) beyond which no region holds the feasible
   /// point: the stored part ends there (only when !complete).
   long facets_uncovered = 0;
+  /// KKT checks (interior points and points beyond facets) solved in
+  /// rationals because the verified enclosure could not decide them.
+  long points_exact = 0;
   double max_law_error = 0;
   std::vector<CertifyFailure> failures;
   bool ok() const { return failures.empty(); }
