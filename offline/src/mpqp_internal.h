@@ -16,6 +16,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Cholesky>
 
 #include "empc/offline/mpqp.h"
 #include "empc/online/active_set_qp.h"
@@ -38,6 +39,10 @@ struct Scaled {
   Eigen::MatrixXd HinvAt, AHA, P_s, P_o, Zu_o;
   Eigen::VectorXd q_s, q_o, zu_o;
   Eigen::VectorXd P_norm;  // |P_s row|
+  // The problem's own data in theta and H's factor (the law's refinement).
+  Eigen::MatrixXd F_o, B_o;
+  Eigen::VectorXd f_o, b_o;
+  Eigen::LLT<Eigen::MatrixXd> Hllt;
 
   Eigen::VectorXd ToS(const Eigen::VectorXd& theta) const;
   Eigen::VectorXd ToTheta(const Eigen::VectorXd& s) const;

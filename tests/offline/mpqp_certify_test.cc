@@ -166,6 +166,35 @@ TEST(MpqpCertify, ReportsCorruptedRegions) {
   }
 }
 
+// Every region of the default paper-case2 N = 20 table (6 000 regions from
+// the closed-loop trajectory), its law checked exactly at its centre. The
+// first full certification of that table (session 20) found 3 regions
+// whose law differed from the exact optimiser by 1.7e-7 relative: nearly
+// dependent active sets, whose law from the Schur complement A H^-1 A'
+// alone carries an error of about cond eps. The solver now refines such
+// laws once against the problem's data (mpqp.cc, RefineLaw).
+TEST(MpqpCertify, PaperCase2HorizonTwentyLawsAreAccurate) {
+  Scenario sc = LoadScenario("paper-case2");
+  const ScenarioBox box = ScenarioDefaultBox(sc);
+  const MpqpProblem pr = MpqpFromMpc(BuildMpc(TrmsParameters{}, sc.mpc), box.theta_lb, box.theta_ub);
+  MpqpOptions o;
+  o.max_regions = 6000;
+  o.seeds = box.trajectory;
+  const MpqpSolution sol = SolveMpqp(pr, o);
+  ASSERT_EQ(sol.regions.size(), 6000u);
+  CertifyOptions co;
+  co.points_per_region = 0;
+  co.facets_per_region = 0;
+  co.complete = false;
+  const CertifyReport rep = CertifyRegions(pr, sol.regions, co);
+  std::cout << "paper-case2 N=20: " << rep.regions_checked << " centres, max law error "
+            << rep.max_law_error << ", " << rep.points_exact << " in rationals\n";
+  EXPECT_TRUE(rep.ok()) << rep.failures.size() << " failures, first: region "
+                        << rep.failures[0].region << ": " << rep.failures[0].what;
+  EXPECT_EQ(rep.points_checked, 6000);
+  EXPECT_LT(rep.max_law_error, 1e-9);
+}
+
 // A tie the enclosure cannot decide: min 1/2 3 z^2 - 0.1 theta z s.t.
 // z <= 0.1 (the doubles), with W = {z <= 0.1}: the multiplier is
 // 0.1 (theta - 3), exactly 0 at theta = 3, where the interval products
