@@ -346,9 +346,16 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
       const auto st = qp.Solve(problem.f + problem.F * beyond, lb,
                                problem.b + problem.B * beyond, false);
       if (st == online::QpStatus::kInfeasible) continue;  // edge of the feasible set
+      // The region holding the point: a scan of all, each region's rows
+      // one at a time up to the first that fails (most fail at once).
       int hit = -1;
-      for (std::size_t j = 0; j < regions.size() && hit < 0; ++j)
-        if (static_cast<int>(j) != ri && regions[j].Contains(beyond, 1e-12)) hit = static_cast<int>(j);
+      for (std::size_t j = 0; j < regions.size() && hit < 0; ++j) {
+        if (static_cast<int>(j) == ri) continue;
+        const CriticalRegion& Rj = regions[j];
+        bool in = true;
+        for (Eigen::Index i = 0; i < Rj.Ath.rows() && in; ++i) in = Rj.Ath.row(i).dot(beyond) - Rj.bth(i) <= 1e-12;
+        if (in) hit = static_cast<int>(j);
+      }
       if (hit < 0) {
         if (o.complete) {
           fail(ri, "gap beyond facet " + std::to_string(f));
