@@ -232,6 +232,9 @@ if(EMPC_BUILD_TOOLS)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_explicit_test.sh $<TARGET_FILE:empc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data)
   set_tests_properties(cli_explicit_test PROPERTIES LABELS explicit TIMEOUT 900)
+  add_test(NAME cli_certify_test
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_certify_test.sh $<TARGET_FILE:empc>)
+  set_tests_properties(cli_certify_test PROPERTIES LABELS explicit TIMEOUT 900)
   add_test(NAME cli_see_test
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_see_test.sh $<TARGET_FILE:empc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data)

@@ -299,8 +299,11 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
     const Eigen::VectorXd& c = R.chebyshev_center;
     const QVec cq = ToQ(c);
     if (!StrictlyInside(R, c, cq, fixed)) {
-      fail(ri, "Chebyshev centre not strictly inside (not certified full-dimensional; radius " +
-                   std::to_string(R.chebyshev_radius) + ")");
+      char buf[112];
+      std::snprintf(buf, sizeof buf,
+                    "Chebyshev centre not strictly inside (not certified full-dimensional; radius %.3e)",
+                    R.chebyshev_radius);
+      fail(ri, buf);
       return;
     }
     check_law(c, cq);
@@ -388,10 +391,53 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
 }  // namespace empc::offline
 
 // ---- tables -> regions ------------------------------------------------------
+#include <CGAL/Gmpzf.h>
+#include <CGAL/QP_functions.h>
+#include <CGAL/QP_models.h>
+
 #include "empc/online/plain_data.h"
 #include "mpqp_lp.h"
 
 namespace empc::offline {
+namespace {
+
+// The Chebyshev ball of {G s <= h} (rows of unit norm, enabled ones only):
+// max rho s.t. G s + rho <= h, rho <= 1, solved exactly (CGAL's LP solver
+// over Gmpzf on the double data). Returns rho and the centre rounded to
+// doubles; -inf when the LP finds no solution.
+double ExactChebyshevBall(const Eigen::MatrixXd& G, const Eigen::VectorXd& h,
+                          const std::vector<char>& enabled, Eigen::VectorXd* centre) {
+  const int d = static_cast<int>(G.cols());
+  CGAL::Quadratic_program<double> lp(CGAL::SMALLER, false, 0, false, 0);
+  int row = 0;
+  for (Eigen::Index j = 0; j < G.rows(); ++j) {
+    if (!enabled[j]) continue;
+    for (int c = 0; c < d; ++c)
+      if (G(j, c) != 0) lp.set_a(c, row, G(j, c));
+    lp.set_a(d, row, 1.0);
+    lp.set_b(row, h(j));
+    ++row;
+  }
+  lp.set_u(d, true, 1.0);
+  lp.set_c(d, -1.0);
+  for (int c = 0; c <= d; ++c) lp.set_l(c, false, 0);  // every variable free (and seen)
+  const auto sol = CGAL::solve_linear_program(lp, CGAL::Gmpzf());
+  if (!sol.is_optimal()) return -std::numeric_limits<double>::infinity();
+  centre->resize(d);
+  double rho = 0;
+  int c = 0;
+  for (auto it = sol.variable_values_begin(); it != sol.variable_values_end(); ++it, ++c) {
+    if (c < d) (*centre)(c) = CGAL::to_double(*it);
+    else rho = CGAL::to_double(*it);
+  }
+  return rho;
+}
+
+}  // namespace
+
+// Chebyshev radii (normalised coordinates) below which RegionsFromTable
+// solves the ball's LP exactly.
+constexpr double kExactBallBelow = 1e-6;
 
 TableRegions RegionsFromTable(const regions::Table& t) {
   using online::MatrixFromRowMajor;
@@ -514,6 +560,18 @@ TableRegions RegionsFromTable(const regions::Table& t) {
     cr.chebyshev_radius = d > 0 ? internal::ChebyshevBall(lp, G, h, enabled, Eigen::VectorXd::Zero(d),
                                                           1.0, &centre_s, &Gext, &hext, &en_ext)
                                 : 0.0;
+    // Slivers (the solver keeps regions down to a radius of 1e-8) are
+    // beyond what the double LP resolves from the stored rows: it returned
+    // radii of -5e-8 to -2e-9 for 24 of the 12 235 regions of paper-case2
+    // N = 5, whose exact radii are 1.1e-8 to 5.6e-8. Those get the exact LP.
+    if (d > 0 && !(cr.chebyshev_radius >= kExactBallBelow)) {
+      Eigen::VectorXd exact_centre;
+      const double rho = ExactChebyshevBall(G, h, enabled, &exact_centre);
+      if (rho > 0) {
+        cr.chebyshev_radius = rho;
+        centre_s = exact_centre;
+      }
+    }
     cr.chebyshev_center = mid;
     for (int c = 0; c < d; ++c) cr.chebyshev_center(free[c]) = mid(free[c]) + half(free[c]) * centre_s(c);
     out.regions.push_back(std::move(cr));
