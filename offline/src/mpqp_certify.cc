@@ -258,7 +258,8 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
     const int ri = order[idx];
     CertifyReport& rep = per[idx];
     online::ActiveSetQp& qp = qps[tid];
-    std::seed_seq sq{static_cast<std::uint64_t>(o.seed), static_cast<std::uint64_t>(ri)};
+    std::seed_seq sq{static_cast<std::uint32_t>(o.seed), static_cast<std::uint32_t>(o.seed >> 32),
+                     static_cast<std::uint32_t>(ri)};
     std::mt19937_64 rng(sq);
     std::normal_distribution<double> nd;
     auto fail = [&](int r, const std::string& w) { rep.failures.push_back({r, w}); };
@@ -323,6 +324,7 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
     }
     // Facets.
     int done = 0;
+    std::vector<int> cand;
     for (Eigen::Index f = 0; f < R.Ath.rows() && done < o.facets_per_region; ++f) {
       if (R.facet_kind[f] == kDomainFacet) continue;
       const Eigen::VectorXd a = R.Ath.row(f).transpose();
@@ -351,9 +353,13 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
       if (st == online::QpStatus::kInfeasible) continue;  // edge of the feasible set
       // The region holding the point: a scan of all, each region's rows
       // one at a time up to the first that fails (most fail at once).
+      // (Only the candidates when a list is given.)
+      if (o.candidates) o.candidates(beyond, &cand);
+      const std::size_t count = o.candidates ? cand.size() : regions.size();
       int hit = -1;
-      for (std::size_t j = 0; j < regions.size() && hit < 0; ++j) {
-        if (static_cast<int>(j) == ri) continue;
+      for (std::size_t jj = 0; jj < count && hit < 0; ++jj) {
+        const std::size_t j = o.candidates ? static_cast<std::size_t>(cand[jj]) : jj;
+        if (static_cast<int>(j) == ri || j >= regions.size()) continue;
         const CriticalRegion& Rj = regions[j];
         bool in = true;
         for (Eigen::Index i = 0; i < Rj.Ath.rows() && in; ++i) in = Rj.Ath.row(i).dot(beyond) - Rj.bth(i) <= 1e-12;
@@ -396,6 +402,7 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
 #include <CGAL/QP_models.h>
 
 #include "empc/online/plain_data.h"
+#include "empc/online/point_location.h"
 #include "mpqp_lp.h"
 
 namespace empc::offline {
@@ -434,6 +441,16 @@ double ExactChebyshevBall(const Eigen::MatrixXd& G, const Eigen::VectorXd& h,
 }
 
 }  // namespace
+
+std::function<void(const Eigen::VectorXd&, std::vector<int>*)> TableCandidates(const regions::Table& t) {
+  return [&t](const Eigen::VectorXd& theta, std::vector<int>* out) {
+    out->clear();
+    if (theta.size() != t.parameter_dim) return;
+    const std::int32_t leaf = online::LocateLeaf(t, theta.data());
+    if (leaf < 0) return;
+    for (std::int32_t c = t.leaf_begin[leaf]; c < t.leaf_begin[leaf + 1]; ++c) out->push_back(t.leaf_region[c]);
+  };
+}
 
 // Chebyshev radii (normalised coordinates) below which RegionsFromTable
 // solves the ball's LP exactly.

@@ -102,6 +102,21 @@ TEST(MpqpCertify, PaperCase2HorizonFiveSample) {
   EXPECT_EQ(one.facets_uncovered, two.facets_uncovered);
   EXPECT_EQ(one.points_exact, two.points_exact);
   EXPECT_EQ(one.max_law_error, two.max_law_error);
+  // A candidate list that names no region: every feasible point beyond a
+  // facet becomes a gap (uncovered here), never a pass.
+  co.candidates = [](const Eigen::VectorXd&, std::vector<int>* c) { c->clear(); };
+  const CertifyReport none = CertifyRegions(pr, sol.regions, co);
+  EXPECT_TRUE(none.ok());
+  EXPECT_GT(none.facets_uncovered, rep.facets_uncovered);
+  // All regions as candidates: the same as the plain scan.
+  const int nreg = static_cast<int>(sol.regions.size());
+  co.candidates = [nreg](const Eigen::VectorXd&, std::vector<int>* c) {
+    c->resize(nreg);
+    for (int i = 0; i < nreg; ++i) (*c)[i] = i;
+  };
+  const CertifyReport all = CertifyRegions(pr, sol.regions, co);
+  EXPECT_EQ(all.facets_uncovered, rep.facets_uncovered);
+  EXPECT_EQ(all.facets_checked, rep.facets_checked);
 }
 
 // The budgeted paper-case2 N = 5 table once held 4 regions (of 2 000) of

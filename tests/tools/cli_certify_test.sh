@@ -4,7 +4,8 @@
 # slivers (Chebyshev radius down to 1e-8 in normalised coordinates) are
 # below what the double LP resolves from the stored rows: before the exact
 # LP for small balls, 24 regions failed "centre not strictly inside".
-# Also: the report does not depend on the thread count.
+# Also: the report does not depend on the thread count, and the gap check's
+# search of the tree's leaf finds a region beyond every facet.
 set -u
 EMPC="$1"
 source "$(dirname "$0")/lib.sh"
@@ -18,6 +19,9 @@ d = json.load(open(sys.argv[1]))
 assert d["ok"] is True and d["failures"] == [], d["failures"][:5]
 assert d["regions_checked"] > 12000 and d["facets_checked"] > 20000, d
 assert d["max_law_error"] < 1e-8, d["max_law_error"]
+# Exhausted: every feasible point beyond a checked facet lies in a region
+# the tree's leaf lists (the gap check searches the leaf only).
+assert d["facets_uncovered"] == 0, d["facets_uncovered"]
 PY
 run 0 "$EMPC" certify "$W/n5.empc" --threads 1 --max-regions 500 --json
 cp "$W/out" "$W/one.json"

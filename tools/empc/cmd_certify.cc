@@ -40,6 +40,7 @@ int RunCertify(const Argv& argv) {
   o.seed = static_cast<std::uint64_t>(a.Integer("seed", 1, 0, 1L << 40));
   o.complete = tr.complete;
   o.exact_only = a.Flag("exact");
+  o.candidates = offline::TableCandidates(t);  // the gap check searches the tree's leaf
   o.threads = static_cast<int>(a.Integer("threads", 0, 0, 1024));
   const offline::CertifyReport r = offline::CertifyRegions(tr.problem, tr.regions, o);
   nlohmann::json failures = nlohmann::json::array();

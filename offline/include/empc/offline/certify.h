@@ -24,6 +24,7 @@
 /// computed in rationals only where the enclosure cannot decide it.
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,12 @@ struct CertifyOptions {
   /// samples come from a generator seeded by (seed, region), so the report
   /// is the same for any thread count.
   int threads = 0;
+  /// The gap check's search for the region beyond a facet: when set, it
+  /// fills the indices of the regions that may hold theta (e.g. a table's
+  /// tree leaf) and only those are tested; else every region is. A list
+  /// that misses the region holding theta shows as a gap (a failure or,
+  /// when !complete, an uncovered facet), never as a pass.
+  std::function<void(const Eigen::VectorXd& theta, std::vector<int>* candidates)> candidates;
 };
 
 struct CertifyFailure {
@@ -90,5 +97,9 @@ struct TableRegions {
   bool complete = false;  ///< the table's own flag (CertifyOptions::complete)
 };
 TableRegions RegionsFromTable(const regions::Table& table);
+
+/// CertifyOptions::candidates from a table's point-location tree (the
+/// leaf's regions; none outside the domain). The table must outlive it.
+std::function<void(const Eigen::VectorXd&, std::vector<int>*)> TableCandidates(const regions::Table& table);
 
 }  // namespace empc::offline
