@@ -206,10 +206,20 @@ double FacetCenter(ActiveSetLp& lp, const Eigen::MatrixXd& G, const Eigen::Vecto
   return r;
 }
 
-// One step of iterative refinement of the law of active set W against the
-// problem's own data, X = [K k], L = [KL kl] in theta: the KKT equations
-// H X + A_W' L = -[F f], A_W X = [B_W b_W] have the residuals R1, R2,
-// and the correction solves the same system by the same Schur complement:
+// The laws of active sets whose row-scaled Gram matrix (ComputeRegion's
+// dependence test) has a Cholesky pivot below this are refined
+// (RefineLaw). Measured at the region centres of paper-case2 N = 20
+// (20 000 regions), the step changed the law by up to 1.7e-7 (pivot 1e-3
+// to 1e-2, 283 regions), 1.1e-8 (1e-2 to 0.1, 2 138) and 5.2e-11 (above
+// 0.1, 17 661), relative to 1 + |z|; refining every law cost ~15 % of the
+// solver's time, these 12 % nothing measurable.
+constexpr double kRefineBelow = 0.1;
+
+// One step of iterative refinement of the law of active set W (k > 0 rows)
+// against the problem's own data, X = [K k], L = [KL kl] in theta: the KKT
+// equations H X + A_W' L = -[F f], A_W X = [B_W b_W] have the residuals
+// R1, R2, and the correction solves the same system by the same Schur
+// complement (gw: the Cholesky factor of Gw = A_W H^-1 A_W'):
 // dL = Gw^-1 (A_W H^-1 R1 - R2), dX = H^-1 R1 - H^-1 A_W' dL. The law from
 // the Schur complement alone carries an error of about cond(Gw) eps
 // relative (A H^-1 A' itself is rounded); residuals in double against the
@@ -217,14 +227,6 @@ double FacetCenter(ActiveSetLp& lp, const Eigen::MatrixXd& G, const Eigen::Vecto
 // the default paper-case2 table this took the worst law error that
 // `empc certify` found from 1.7e-7 to 6.4e-11 (a residual in long double
 // gave the same).
-// Refined are the laws of active sets whose row-scaled Gram matrix has a
-// Cholesky pivot below this. Measured at the region centres of paper-case2
-// N = 20 (20 000 regions), the step changed the law by up to 1.7e-7 (pivot
-// 1e-3 to 1e-2, 283 regions), 1.1e-8 (1e-2 to 0.1, 2 138) and 5.2e-11
-// (above 0.1, 17 661), relative to 1 + |z|; refining every law cost ~15 %
-// of the solver's time.
-constexpr double kRefineBelow = 0.1;
-
 void RefineLaw(const Scaled& S, const std::vector<int>& W, const Eigen::LLT<Eigen::MatrixXd>& gw,
                RegionS* R) {
   const int n = S.n, k = static_cast<int>(W.size()), c = S.pf + 1;
@@ -238,10 +240,9 @@ void RefineLaw(const Scaled& S, const std::vector<int>& W, const Eigen::LLT<Eige
   R2 << S.B_o(W, Eigen::all), S.b_o(W);
   R2.noalias() -= AW * X;
   const Eigen::MatrixXd Y = S.Hllt.solve(R1);
-  Eigen::MatrixXd dL(k, c);
-  if (k > 0) dL = gw.solve(S.A(W, Eigen::all) * Y - R2);
-  const Eigen::MatrixXd dX = k > 0 ? Eigen::MatrixXd(Y - S.HinvAt(Eigen::all, W) * dL) : Y;
-  X += dX;
+  const Eigen::MatrixXd dL = gw.solve(AW * Y - R2);
+  X += Y;
+  X.noalias() -= S.HinvAt(Eigen::all, W) * dL;
   L += dL;
   R->K = X.leftCols(S.pf);
   R->k = X.col(S.pf);

@@ -27,7 +27,7 @@ int RunCertify(const Argv& argv) {
                "Every sign is taken from a rigorous interval enclosure (CGAL::Interval_nt; a\n"
                "verified solve for the KKT systems) and recomputed in rationals (CGAL::Gmpq)\n"
                "where the enclosure cannot decide it. --exact solves every KKT system in\n"
-               "rationals (same verdicts, ~50x slower).\n",
+               "rationals (same verdicts, ~300x slower at N = 20).\n",
                stdout),
            0;
   if (a.positional().size() != 1) throw UsageError("expected exactly one TABLE");
