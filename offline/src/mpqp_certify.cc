@@ -97,23 +97,33 @@ bool SolveExact(std::vector<QVec> M, QVec rhs, QVec* x) {
   return true;
 }
 
+// The KKT matrix [H A_W'; A_W 0] of active set W, from the problem's
+// doubles (so exact); the rational and the verified solve both use it.
+Eigen::MatrixXd KktMatrix(const MpqpProblem& p, const std::vector<int>& W) {
+  const int n = p.num_variables(), k = static_cast<int>(W.size());
+  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(n + k, n + k);
+  K.topLeftCorner(n, n) = p.H;
+  for (int a = 0; a < k; ++a) {
+    K.block(0, n + a, n, 1) = p.A.row(W[a]).transpose();
+    K.block(n + a, 0, 1, n) = p.A.row(W[a]);
+  }
+  return K;
+}
+
 // Exact KKT check of active set W at theta (rational). Returns "" or a reason;
 // *z_out gets the exact optimiser in doubles.
 std::string ExactKkt(const MpqpProblem& p, const std::vector<int>& W, const QVec& th,
                      Eigen::VectorXd* z_out) {
   const int n = p.num_variables(), k = static_cast<int>(W.size()), m = p.num_constraints();
   const int N = n + k;
+  const Eigen::MatrixXd K = KktMatrix(p, W);
   std::vector<QVec> M(N, QVec(N, Q(0)));
+  for (int i = 0; i < N; ++i)
+    for (int j = 0; j < N; ++j)
+      if (K(i, j) != 0) M[i][j] = Q(K(i, j));
   QVec rhs(N, Q(0));
-  for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < n; ++j) M[i][j] = Q(p.H(i, j));
-    for (int a = 0; a < k; ++a) M[i][n + a] = Q(p.A(W[a], i));
-    rhs[i] = -(Q(p.f(i)) + Dot(p.F.row(i), th));
-  }
-  for (int a = 0; a < k; ++a) {
-    for (int j = 0; j < n; ++j) M[n + a][j] = Q(p.A(W[a], j));
-    rhs[n + a] = Q(p.b(W[a])) + Dot(p.B.row(W[a]), th);
-  }
+  for (int i = 0; i < n; ++i) rhs[i] = -(Q(p.f(i)) + Dot(p.F.row(i), th));
+  for (int a = 0; a < k; ++a) rhs[n + a] = Q(p.b(W[a])) + Dot(p.B.row(W[a]), th);
   QVec x;
   if (!SolveExact(std::move(M), std::move(rhs), &x)) return "KKT matrix of the active set is singular";
   for (int a = 0; a < k; ++a)
@@ -143,16 +153,19 @@ std::string ExactKkt(const MpqpProblem& p, const std::vector<int>& W, const QVec
 // multiplier >= 0 and every other row held. Then *z_out = xt's z and
 // *z_radius bounds |z - xt's z|_inf. False (cannot tell, or K too badly
 // conditioned for the bound): the caller solves exactly.
+// b_i + B_i theta, enclosed (the rounding mode must be upward).
+IA RowRhs(const MpqpProblem& p, int i, const Eigen::VectorXd& th) {
+  IA v = IA(p.b(i));
+  for (Eigen::Index j = 0; j < th.size(); ++j)
+    if (p.B(i, j) != 0) v += IA(p.B(i, j)) * IA(th(j));
+  return v;
+}
+
 bool VerifiedKkt(const MpqpProblem& p, const std::vector<int>& W, const Eigen::VectorXd& th,
                  Eigen::VectorXd* z_out, double* z_radius) {
   const int n = p.num_variables(), k = static_cast<int>(W.size()), m = p.num_constraints();
   const int N = n + k;
-  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(N, N);
-  K.topLeftCorner(n, n) = p.H;
-  for (int a = 0; a < k; ++a) {
-    K.block(0, n + a, n, 1) = p.A.row(W[a]).transpose();
-    K.block(n + a, 0, 1, n) = p.A.row(W[a]);
-  }
+  const Eigen::MatrixXd K = KktMatrix(p, W);
   Eigen::VectorXd rm(N);
   rm.head(n) = -(p.f + p.F * th);
   for (int a = 0; a < k; ++a) rm(n + a) = p.b(W[a]) + p.B.row(W[a]).dot(th);
@@ -172,9 +185,7 @@ bool VerifiedKkt(const MpqpProblem& p, const std::vector<int>& W, const Eigen::V
         for (Eigen::Index j = 0; j < th.size(); ++j)
           if (p.F(i, j) != 0) v -= IA(p.F(i, j)) * IA(th(j));
       } else {
-        v = IA(p.b(W[i - n]));
-        for (Eigen::Index j = 0; j < th.size(); ++j)
-          if (p.B(W[i - n], j) != 0) v += IA(p.B(W[i - n], j)) * IA(th(j));
+        v = RowRhs(p, W[i - n], th);
       }
       for (int j = 0; j < N; ++j)
         if (K(i, j) != 0) v -= IA(K(i, j)) * IA(xt(j));
@@ -212,9 +223,7 @@ bool VerifiedKkt(const MpqpProblem& p, const std::vector<int>& W, const Eigen::V
   for (int a : W) inW[a] = 1;
   for (int i = 0; i < m; ++i) {
     if (inW[i]) continue;
-    IA v = -IA(p.b(i));
-    for (Eigen::Index j = 0; j < th.size(); ++j)
-      if (p.B(i, j) != 0) v -= IA(p.B(i, j)) * IA(th(j));
+    IA v = -RowRhs(p, i, th);
     for (int j = 0; j < n; ++j)
       if (p.A(i, j) != 0) v += IA(p.A(i, j)) * x[j];
     if (!(v.sup() <= 0)) return false;
@@ -351,19 +360,15 @@ CertifyReport CertifyRegions(const MpqpProblem& problem, const std::vector<Criti
       const auto st = qp.Solve(problem.f + problem.F * beyond, lb,
                                problem.b + problem.B * beyond, false);
       if (st == online::QpStatus::kInfeasible) continue;  // edge of the feasible set
-      // The region holding the point: a scan of all, each region's rows
-      // one at a time up to the first that fails (most fail at once).
-      // (Only the candidates when a list is given.)
+      // The region holding the point: among the candidates when a list is
+      // given, else among all regions.
       if (o.candidates) o.candidates(beyond, &cand);
       const std::size_t count = o.candidates ? cand.size() : regions.size();
       int hit = -1;
       for (std::size_t jj = 0; jj < count && hit < 0; ++jj) {
         const std::size_t j = o.candidates ? static_cast<std::size_t>(cand[jj]) : jj;
-        if (static_cast<int>(j) == ri || j >= regions.size()) continue;
-        const CriticalRegion& Rj = regions[j];
-        bool in = true;
-        for (Eigen::Index i = 0; i < Rj.Ath.rows() && in; ++i) in = Rj.Ath.row(i).dot(beyond) - Rj.bth(i) <= 1e-12;
-        if (in) hit = static_cast<int>(j);
+        if (static_cast<int>(j) != ri && j < regions.size() && regions[j].Contains(beyond, 1e-12))
+          hit = static_cast<int>(j);
       }
       if (hit < 0) {
         if (o.complete) {

@@ -80,8 +80,12 @@ struct CriticalRegion {
   /// [-1, 1]^p over the free components).
   double chebyshev_radius = 0;
 
+  /// Every row holds within tol; row by row, up to the first that fails
+  /// (a wrong region usually fails at once: scans over many regions).
   bool Contains(const Eigen::VectorXd& theta, double tol = 1e-9) const {
-    return ((Ath * theta - bth).array() <= tol).all();
+    for (Eigen::Index i = 0; i < Ath.rows(); ++i)
+      if (!(Ath.row(i).dot(theta) - bth(i) <= tol)) return false;
+    return true;
   }
   std::size_t bytes() const;  ///< heap bytes of this region
 };
