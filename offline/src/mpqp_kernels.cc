@@ -31,7 +31,7 @@ EMPC_CPU_CLONES int FirstHit(const double* g, const double* s, int r, const char
                     double(enabled[i + 3])};
       ti = e != V4{} ? ti : inf4;
     }
-    *reinterpret_cast<V4*>(t + i) = ti;
+    EMPC_ST4(t + i, ti);
   }
   for (; i < r; ++i) t[i] = g[i] > 1e-12 && (enabled == nullptr || enabled[i]) ? s[i] / g[i] : kInf;
   if (also >= 0 && also < r) t[also] = g[also] > 1e-12 ? s[also] / g[also] : kInf;

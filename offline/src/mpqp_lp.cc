@@ -45,7 +45,7 @@ __attribute__((always_inline)) inline void ProjectOutRegs(const double* U, int d
   }
   for (int b = 0; b < NB; ++b) {
     if (b < whole) {
-      *reinterpret_cast<V4*>(v + 4 * b) = r[b];
+      EMPC_ST4(v + 4 * b, r[b]);
     } else {
       for (int i = 0; i < rem; ++i) v[4 * b + i] = r[b][i];
     }
