@@ -179,14 +179,10 @@ bool VerifiedKkt(const MpqpProblem& p, const std::vector<int>& W, const Eigen::V
   {
     std::vector<IA> r(N);
     for (int i = 0; i < N; ++i) {
-      IA v = 0;
-      if (i < n) {
-        v = -IA(p.f(i));
-        for (Eigen::Index j = 0; j < th.size(); ++j)
-          if (p.F(i, j) != 0) v -= IA(p.F(i, j)) * IA(th(j));
-      } else {
-        v = RowRhs(p, W[i - n], th);
-      }
+      // rhs_i: -(f_i + F_i theta) above, b_W + B_W theta below.
+      IA v = i < n ? -IA(p.f(i)) : RowRhs(p, W[i - n], th);
+      for (Eigen::Index j = 0; j < th.size() && i < n; ++j)
+        if (p.F(i, j) != 0) v -= IA(p.F(i, j)) * IA(th(j));
       for (int j = 0; j < N; ++j)
         if (K(i, j) != 0) v -= IA(K(i, j)) * IA(xt(j));
       r[i] = v;
