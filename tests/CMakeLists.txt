@@ -63,6 +63,8 @@ empc_add_gtest(offline_table_builder_test SOURCES offline/table_builder_test.cc
 empc_add_gtest(offline_qp_batch_test SOURCES offline/qp_batch_test.cc LIBS empc::offline)
 empc_add_gtest(offline_closed_loop_test SOURCES offline/closed_loop_test.cc
                LIBS empc::offline LABELS closed_loop)
+empc_add_gtest(offline_fallback_qp_test SOURCES offline/fallback_qp_test.cc
+               LIBS empc::offline)
 
 # ---- offline: mp-QP ----------------------------------------------------------
 empc_add_gtest(offline_mpqp_textbook_test SOURCES offline/mpqp_textbook_test.cc

@@ -183,7 +183,16 @@ EMPC_CPU_CLONES void RotateColumn(double* col, double* t, int len, double c, dou
 }
 }  // namespace
 
-enum class CoreStatus { kOptimal, kInfeasible, kMaxIterations };
+// kCycled: a working set came back (see Solve); kInaccurate: the search
+// ended, but its active rows do not hold at z after the polish (a working
+// set too ill-conditioned for its multipliers, see Finish).
+enum class CoreStatus { kOptimal, kInfeasible, kMaxIterations, kCycled, kInaccurate };
+
+// Full steps over which a repeated working set is looked for (a cycle).
+constexpr int kCycleWindow = 16;
+// Relative residual of the active rows after one polish above which a
+// solution is not trusted (Finish).
+constexpr double kInaccurateResidual = 1e-8;
 
 // One dual active-set problem (see the header for the maths). All storage is
 // sized in Setup(); Solve() only touches preallocated arrays.
@@ -353,6 +362,16 @@ class DualActiveSetCore {
     double tau = 0.0;
     CoreStatus status = CoreStatus::kOptimal;
     bool stale = false;  // lam_ updated incrementally since the last refresh
+    // Cycle guard. After a full step (and the sign fixes that follow it) the
+    // point is the minimiser with W's rows held as equalities, so in exact
+    // arithmetic W determines the dual objective, which every step raises:
+    // W cannot recur. It can in floating point, on a working set close to
+    // rank-deficient (docs/online-mpc.md, "Cycle guard and accuracy
+    // check"). From n iterations on, W's hash is kept for the last
+    // kCycleWindow full steps; a repeat ends the solve as kCycled
+    // (ActiveSetQp::Solve then solves again cold).
+    std::uint64_t recent[kCycleWindow] = {};
+    int recent_count = 0;
     for (;;) {
       if (iters >= max_iter) {
         status = CoreStatus::kMaxIterations;
@@ -420,9 +439,19 @@ class DualActiveSetCore {
       stale = true;
       FixDualSigns(1e-9, &iters);
       target = -1;
+      if (iters < n_) continue;  // (a solve's path is usually shorter: no cost there)
+      const std::uint64_t h = WorkingSetHash();
+      bool repeat = false;
+      for (int c = 0; c < std::min(recent_count, kCycleWindow); ++c) repeat |= recent[c] == h;
+      recent[recent_count++ % kCycleWindow] = h;
+      if (repeat) {
+        status = CoreStatus::kCycled;
+        break;
+      }
     }
-    Finish(status == CoreStatus::kOptimal ? -1 : target, sigma, tau,
-           status == CoreStatus::kOptimal);
+    const bool accurate = Finish(status == CoreStatus::kOptimal ? -1 : target, sigma, tau,
+                                 status == CoreStatus::kOptimal);
+    if (status == CoreStatus::kOptimal && !accurate) status = CoreStatus::kInaccurate;
     *iterations = iters;
     return status;
   }
@@ -556,6 +585,19 @@ class DualActiveSetCore {
     d_ = K_(j, j) - Dot(y_.data(), y_.data(), k_);
   }
 
+  // A hash of the working set (rows and sides, in any order): the sum of
+  // a 64-bit mix (splitmix64's finaliser) of each entry's code.
+  std::uint64_t WorkingSetHash() const noexcept {
+    std::uint64_t h = 0;
+    for (int p = 0; p < k_; ++p) {
+      std::uint64_t x = 2 * static_cast<std::uint64_t>(ws_row_[p]) + (ws_side_[p] > 0) + 1;
+      x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+      x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+      h += x ^ (x >> 31);
+    }
+    return h;
+  }
+
   // Appends row j (PrepareDirection(j) must have been called; d_ > 0).
   void Append(int j, int side) noexcept {
     for (int c = 0; c < k_; ++c) L_(k_, c) = y_(c);
@@ -651,35 +693,47 @@ class DualActiveSetCore {
   // rows (original scaled data, no large intermediate numbers), apply the
   // minimum-H-norm correction dz = H^{-1} Ahat_W' G^{-1} r (Ahat_W dz = r) and
   // lambda -= G^{-1} r, which keeps Hz + f + Ahat'lambda = 0.
-  // Returns false when the residual was already at rounding level.
-  bool Polish() noexcept {
-    bool needed = false;
+  // Returns the largest |r_p| / (1 + |b_p|) found (before the correction,
+  // which is skipped when that is already at rounding level, <= 1e-13).
+  double Polish() noexcept {
+    double worst = 0.0;
     for (int p = 0; p < k_; ++p) {
       const int r = ws_row_[p];
       const double b = (eq_[r] || ws_side_[p] > 0) ? ubs_(r) : lbs_(r);
       const double az = unit_col_[r] >= 0 ? unit_sign_[r] * z_(unit_col_[r]) : At_.col(r).dot(z_);
       y_(p) = b - az;
-      needed |= std::abs(y_(p)) > 1e-13 * (1.0 + std::abs(b));
+      const double rel = std::abs(y_(p)) / (1.0 + std::abs(b));
+      worst = rel > worst || std::isnan(rel) ? rel : worst;
     }
-    if (!needed) return false;
+    if (!(worst > 1e-13)) return worst;
     CholSolve(y_);
     for (int p = 0; p < k_; ++p) {
       z_.noalias() += y_(p) * HinvAt_.col(ws_row_[p]);
       lam_(p) -= y_(p);
     }
-    return true;
+    return worst;
   }
 
   // v = -M_W' lambda_W (- sigma tau m_target'), z = L^{-T}(v - w), multipliers.
-  void Finish(int target, int sigma, double tau, bool polish) noexcept {
+  // With polish: returns false when the active rows still miss their bounds
+  // by more than kInaccurateResidual (relative) after one correction, where
+  // a sound factor leaves rounding level. It happened when a row whose
+  // component orthogonal to W was 1e-12 of its norm, just above the
+  // dependency tolerance, entered with multipliers of 1e16 at a theta
+  // whose hard rows are infeasible: a lower input bound missed by 0.19,
+  // reported optimal. (The pricing cannot see this: it reads K lambda,
+  // which that cancellation ruins alike.)
+  bool Finish(int target, int sigma, double tau, bool polish) noexcept {
     // z = L^{-T}(v - w) = zu - H^{-1} Ahat_W' lambda_W (- sigma tau H^{-1} ahat_t').
     z_ = zu_;
     MultiAxpy(z_.data(), n_, HinvAt_.data(), HinvAt_.outerStride(), ws_row_.data(), lam_.data(), k_);
     if (target >= 0 && std::isfinite(tau)) z_.noalias() -= (sigma * tau) * HinvAt_.col(target);
-    if (polish) {
-      if (Polish()) Polish();
+    bool accurate = true;
+    if (polish && Polish() > 1e-13) accurate = !(Polish() > kInaccurateResidual);
+    if (!z_.allFinite()) {
+      z_.setZero();
+      accurate = false;
     }
-    if (!z_.allFinite()) z_.setZero();
     mult_.setZero();
     for (int p = 0; p < k_; ++p) {
       const int r = ws_row_[p];
@@ -687,6 +741,7 @@ class DualActiveSetCore {
       if (!eq_[r]) l = ws_side_[p] > 0 ? std::max(l, 0.0) : std::min(l, 0.0);
       mult_(r) = std::isfinite(l) ? l / row_norm_(r) : 0.0;
     }
+    return accurate;
   }
 
   int n_ = 0, m_ = 0;
@@ -732,6 +787,7 @@ const char* ToString(QpStatus s) noexcept {
     case QpStatus::kOptimalSoft: return "optimal_soft";
     case QpStatus::kInfeasible: return "infeasible";
     case QpStatus::kMaxIterations: return "max_iterations";
+    case QpStatus::kInaccurate: return "inaccurate";
     case QpStatus::kBadInput: return "bad_input";
     case QpStatus::kNotSetUp: return "not_set_up";
   }
@@ -843,18 +899,40 @@ QpStatus ActiveSetQp::Solve(const Eigen::Ref<const Eigen::VectorXd>& f,
   for (int i = 0; i < m_; ++i) {
     if (std::isnan(lb(i)) || std::isnan(ub(i)) || lb(i) > ub(i)) return status_ = QpStatus::kBadInput;
   }
+  // Each phase: a warm start that cycles or ends inaccurate (CoreStatus)
+  // gets one cold solve with the iterations left; a cold solve's verdict
+  // stands.
   const int max_iter = options_.max_iterations;
-  int it = 0;
-  internal::CoreStatus cs = hard_->Solve(f, lb, ub, warm_start, max_iter, &it);
-  iterations_ = it;
+  auto run = [&](internal::DualActiveSetCore& core, const Eigen::Ref<const Eigen::VectorXd>& f_,
+                 const Eigen::Ref<const Eigen::VectorXd>& lb_,
+                 const Eigen::Ref<const Eigen::VectorXd>& ub_) {
+    int it = 0;
+    internal::CoreStatus cs =
+        core.Solve(f_, lb_, ub_, warm_start, std::max(1, max_iter - iterations_), &it);
+    iterations_ += it;
+    if (warm_start && (cs == internal::CoreStatus::kCycled || cs == internal::CoreStatus::kInaccurate) &&
+        iterations_ < max_iter) {
+      cs = core.Solve(f_, lb_, ub_, false, max_iter - iterations_, &it);
+      iterations_ += it;
+    }
+    return cs;
+  };
+  internal::CoreStatus cs = run(*hard_, f, lb, ub);
   if (cs == internal::CoreStatus::kOptimal) {
     status_ = QpStatus::kOptimal;
     MapOutputs(false);
     return status_;
   }
-  if (cs == internal::CoreStatus::kMaxIterations || num_soft_ == 0) {
-    status_ = cs == internal::CoreStatus::kMaxIterations ? QpStatus::kMaxIterations
-                                                          : QpStatus::kInfeasible;
+  // The soft problem follows an infeasible hard one, and one that cycled or
+  // ended inaccurate even cold too: the multipliers blow up as the hard rows
+  // become infeasible (the dual is unbounded), which is where both were
+  // seen, and where the hard rows are feasible the exact penalty returns
+  // their optimum. Only the iteration cap ends the solve here.
+  const bool to_soft = num_soft_ > 0 && cs != internal::CoreStatus::kMaxIterations;
+  if (!to_soft) {
+    status_ = cs == internal::CoreStatus::kInfeasible   ? QpStatus::kInfeasible
+              : cs == internal::CoreStatus::kInaccurate ? QpStatus::kInaccurate
+                                                        : QpStatus::kMaxIterations;
     MapOutputs(false);
     return status_;
   }
@@ -876,15 +954,14 @@ QpStatus ActiveSetQp::Solve(const Eigen::Ref<const Eigen::VectorXd>& f,
   }
   lb_soft_(m_ + ns) = 0.0;
   ub_soft_(m_ + ns) = internal::kInf;
-  int it2 = 0;
-  cs = soft_->Solve(f_soft_, lb_soft_, ub_soft_, warm_start, std::max(1, max_iter - it), &it2);
-  iterations_ = it + it2;
+  cs = run(*soft_, f_soft_, lb_soft_, ub_soft_);
   if (cs == internal::CoreStatus::kOptimal) {
     status_ = QpStatus::kOptimalSoft;
     slack_ = std::max(0.0, soft_->z()(n_));
   } else {
-    status_ = cs == internal::CoreStatus::kMaxIterations ? QpStatus::kMaxIterations
-                                                          : QpStatus::kInfeasible;
+    status_ = cs == internal::CoreStatus::kInfeasible   ? QpStatus::kInfeasible
+              : cs == internal::CoreStatus::kInaccurate ? QpStatus::kInaccurate
+                                                        : QpStatus::kMaxIterations;
   }
   MapOutputs(true);
   return status_;

@@ -43,6 +43,7 @@ TEST(online_ActiveSetQp, StatusNames) {
   EXPECT_STREQ(ToString(QpStatus::kMaxIterations), "max_iterations");
   EXPECT_STREQ(ToString(QpStatus::kBadInput), "bad_input");
   EXPECT_STREQ(ToString(QpStatus::kNotSetUp), "not_set_up");
+  EXPECT_STREQ(ToString(QpStatus::kInaccurate), "inaccurate");
 }
 
 TEST(online_ActiveSetQp, OptionsValidate) {

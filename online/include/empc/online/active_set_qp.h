@@ -26,8 +26,15 @@
 /// removal. A violated constraint that is linearly dependent on W gets a pure
 /// dual step (drop the blocking row); with no blocking row the QP is
 /// infeasible. Ties go to the smallest row index (Bland-like); the dual
-/// objective increases along the path, so there is no cycling, and
-/// max_iterations caps the work anyway. Simple-bound rows (+-e_j) are
+/// objective increases along the path, so in exact arithmetic there is no
+/// cycling, and max_iterations caps the work anyway. Two guards catch
+/// what rounding does on nearly rank-deficient working sets
+/// (docs/online-mpc.md, "Cycle guard" and "Accuracy check"): a working set
+/// that recurs after a full step (a cycle) and active rows that still miss
+/// their bounds after the z-space polish (below) end a warm-started solve,
+/// which is then solved again cold; a cold solve's verdict stands (an
+/// inaccurate hard solve goes on to the soft problem when there are soft
+/// rows, else the status says kInaccurate). Simple-bound rows (+-e_j) are
 /// evaluated by indexing. At the end z = -H^{-1}(f + Ahat_W' lambda_W) is
 /// refined in z-space: the residual of the active rows is removed by the
 /// minimum-H-norm correction (at most two passes), so active rows hold to
@@ -60,9 +67,13 @@ enum class QpStatus : int {
   kOptimal = 0,        ///< hard-constrained QP solved
   kOptimalSoft = 1,    ///< hard QP infeasible; soft rows relaxed (exact penalty)
   kInfeasible = 2,     ///< even the non-soft rows are infeasible (or no soft rows)
-  kMaxIterations = 3,  ///< iteration cap reached
+  kMaxIterations = 3,  ///< iteration cap reached, or the search cycled from a cold start
   kBadInput = 4,       ///< NaN/Inf in f/lb/ub, wrong sizes, lb > ub
-  kNotSetUp = 5        ///< Solve() before a successful Setup()
+  kNotSetUp = 5,       ///< Solve() before a successful Setup()
+  /// The active rows do not hold at the solution even from a cold start
+  /// (a working set too ill-conditioned for its multipliers; no soft rows
+  /// to fall back on, or the soft problem too)
+  kInaccurate = 6
 };
 
 /// Name of a status ("optimal", "optimal_soft", ...).
