@@ -16,7 +16,7 @@ namespace {
 
 struct Fallback {
   regions::ControllerData data;
-  online::OnlineMpcController warm, cold;
+  online::OnlineMpcController warm, cold, chain;
 };
 
 void SetUpCase(const char* scenario, Fallback* f) {
@@ -25,6 +25,7 @@ void SetUpCase(const char* scenario, Fallback* f) {
   std::string error;
   ASSERT_TRUE(f->warm.Setup(f->data, {}, &error)) << error;
   ASSERT_TRUE(f->cold.Setup(f->data, {}, &error)) << error;
+  ASSERT_TRUE(f->chain.Setup(f->data, {}, &error)) << error;
 }
 
 // Solves at theta = (x - x_e, sigma, r - y_e) warm-started from the stored
@@ -121,8 +122,10 @@ TEST(FallbackQp, IllConditionedStepsEndInTheSoftSolution) {
 }
 
 // Random warm starts (random sets of rows and sides, up to the number of
-// variables) at uniform theta of the default N = 20 tables' domains
-// (rounded out): every solve ends with the cold solve's status and input.
+// variables), and a chain of solves each warm-started from the previous
+// one's working set, at uniform theta of the default N = 20 tables'
+// domains (rounded out): every solve ends with the cold solve's status
+// and input.
 TEST(FallbackQp, RandomWarmStartsReachTheColdSolution) {
   struct Case {
     const char* name;
@@ -142,7 +145,7 @@ TEST(FallbackQp, RandomWarmStartsReachTheColdSolution) {
     const int m = f.warm.qp().num_constraints(), n = f.warm.qp().num_variables();
     std::mt19937_64 rng(21);
     int soft = 0;
-    for (int trial = 0; trial < 2000; ++trial) {
+    for (int trial = 0; trial < 5000; ++trial) {
       std::vector<double> theta(10);
       for (int i = 0; i < 10; ++i)
         theta[i] = std::uniform_real_distribution<double>(k.lb[i], k.ub[i])(rng);
@@ -151,6 +154,14 @@ TEST(FallbackQp, RandomWarmStartsReachTheColdSolution) {
       for (int c = 0; c < count; ++c) codes.push_back(static_cast<int>(rng() % (2 * m)));
       const online::ControlOutput c = SolveCold(&f, theta);
       const online::ControlOutput w = SolveWarm(&f, theta, codes);
+      Eigen::VectorXd x(6), r(2);
+      for (int i = 0; i < 6; ++i) x(i) = theta[i] + f.data.x_e[i];
+      for (int i = 0; i < 2; ++i) r(i) = theta[8 + i] + f.data.y_e[i];
+      const online::ControlOutput h = f.chain.Solve(x, Eigen::Vector2d(theta[6], theta[7]), r);
+      EXPECT_STREQ(online::ToString(h.qp_status), online::ToString(c.qp_status))
+          << k.name << " trial " << trial;
+      EXPECT_NEAR(h.u(0), c.u(0), 1e-7) << k.name << " trial " << trial;
+      EXPECT_NEAR(h.u(1), c.u(1), 1e-7) << k.name << " trial " << trial;
       ASSERT_TRUE(c.qp_status == online::QpStatus::kOptimal ||
                   c.qp_status == online::QpStatus::kOptimalSoft)
           << k.name << " trial " << trial;
