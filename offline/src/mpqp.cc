@@ -300,6 +300,12 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   int r = 0;
   const double ztol = o.zero_tolerance;
   const double kl_norm = k > 0 ? KL_s.norm() + kl_s.norm() : 0.0;
+  // (a row of the column-major matrices below is strided: it is copied into
+  // a contiguous workspace row, as Eigen would into a temporary, so the
+  // reductions below round as they always did, without an allocation per
+  // row)
+  Eigen::RowVectorXd& arow = ws.candidate_row;
+  arow.resize(p);
   auto add_row = [&](const Eigen::Ref<const Eigen::RowVectorXd>& a, double c, double scale,
                      int kd) -> bool {
     const double nrm = a.norm();
@@ -328,13 +334,19 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
       const int i = notW[t];
       const double scale = S.P_norm(i) + (k > 0 ? AHA_nW.row(t).norm() * kl_norm : 0.0) +
                            std::abs(S.q_s(i));
-      if (!add_row(Pn.row(t), -qn(t), scale, i)) return false;
+      arow = Pn.row(t);
+      if (!add_row(arow, -qn(t), scale, i)) return false;
     }
+    KL_s *= -1.0;  // (its last use: the rows -KL_s lambda <= kl_s, negated in place)
     for (int j = 0; j < k; ++j) {
       const double scale = kl_norm + 1.0;
-      if (!add_row(-KL_s.row(j), kl_s(j), scale, -1 - j)) return false;
+      arow = KL_s.row(j);
+      if (!add_row(arow, kl_s(j), scale, -1 - j)) return false;
     }
-    for (int d = 0; d < S.Gdom.rows(); ++d) add_row(S.Gdom.row(d), S.hdom(d), 1.0, kDomainFacet);
+    for (int d = 0; d < S.Gdom.rows(); ++d) {
+      arow = S.Gdom.row(d);
+      add_row(arow, S.hdom(d), 1.0, kDomainFacet);
+    }
   }
   G.conservativeResize(r, p);
   h.conservativeResize(r);
@@ -407,7 +419,12 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     }
     GG.triangularView<Eigen::StrictlyUpper>() = GG.transpose();
   }
-  std::vector<Eigen::VectorXd> fpoint(r);
+  // fpoint.col(j): a point of row j's facet, when fknown[j] (workspace
+  // storage, kept between regions).
+  Eigen::MatrixXd& fpoint = ws.facet_points;
+  if (fpoint.rows() != p || fpoint.cols() < r) fpoint.resize(p, r + 16);
+  std::vector<char>& fknown = ws.facet_point_known;
+  fknown.assign(r, 0);
   // The row first hit along xc + t d (t > 0), given gd_i = g_i'd, over the
   // enabled rows (null: all) and row `also`, when it is hit uniquely (-1 on
   // a tie or no hit); *t1 its exit time.
@@ -424,7 +441,8 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     if (a1 >= 0 && !inF[a1]) {
       inF[a1] = 1;
       ++ws.ray_facets;
-      fpoint[a1] = xc + t1 * G.row(j).transpose();
+      fpoint.col(a1) = xc + t1 * G.row(j).transpose();
+      fknown[a1] = 1;
     }
   }
   // Redundancy by Clarkson's method: row j is first tested by an LP over F
@@ -456,7 +474,8 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   const auto add_to_F = [&](int i) {
     inF[i] = 1;
     append_to_F(i);
-    ws.vertices.Prune(G.row(i), h(i));  // F's polytope lost the part beyond row i
+    arow = G.row(i);
+    ws.vertices.Prune(arow, h(i));  // F's polytope lost the part beyond row i
   };
   ws.vertices.Clear();
   ws.enf.assign(r, 1);
@@ -493,7 +512,8 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
       double t1;
       const int a1 = first_hit(gdir.data(), en.data(), j, &t1);
       if (a1 < 0 || !(t1 < 1.0) || inF[a1]) return false;
-      fpoint[a1] = xc + t1 * dir;
+      fpoint.col(a1) = xc + t1 * dir;
+      fknown[a1] = 1;
       ++ws.ray_facets;
       add_to_F(a1);  // a facet: not tested again
       if (a1 == j) {
@@ -520,9 +540,10 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     if (st == ActiveSetLpStatus::kReached) {
       const double den = c.dot(x - xc);
       const double t = den > 0 ? slack(j) / den : 0.0;
-      fpoint[j] = xc + t * (x - xc);
+      fpoint.col(j) = xc + t * (x - xc);
+      fknown[j] = 1;
     } else {
-      fpoint[j] = Eigen::VectorXd();  // unknown: kept, no step
+      fknown[j] = 0;  // unknown: kept, no step
     }
     add_to_F(j);
   }
@@ -533,7 +554,9 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
   R->G.resize(nf, p);
   R->h.resize(nf);
   R->kind.clear();
+  R->kind.reserve(nf);
   R->steps.clear();
+  R->steps.reserve(nf);
   int f = 0;
   for (int j = 0; j < r; ++j) {
     if (!en[j]) continue;
@@ -541,10 +564,10 @@ bool ComputeRegion(const Scaled& S, const MpqpOptions& o, Workspace& ws,
     R->h(f) = h(j);
     R->kind.push_back(kind[j]);
     ++f;
-    if (kind[j] == kDomainFacet || fpoint[j].size() == 0) continue;
+    if (kind[j] == kDomainFacet || !fknown[j]) continue;
     Step st;
     st.row = f - 1;
-    st.point = fpoint[j];
+    st.point = fpoint.col(j);
     st.normal = G.row(j).transpose();
     double room = std::numeric_limits<double>::infinity();
     MatVec(G.data(), G.outerStride(), r, p, st.point.data(), gdir.data());

@@ -76,6 +76,9 @@ struct Workspace {
   Eigen::VectorXd hf;
   std::vector<char> enf;
   VertexCache vertices;  // optimal vertices of the LPs over F
+  Eigen::RowVectorXd candidate_row;  // ComputeRegion: one candidate row, contiguous
+  Eigen::MatrixXd facet_points;  // ComputeRegion: a point of each facet found (columns)
+  std::vector<char> facet_point_known;
   long qp_solves = 0, lp_solves = 0, lp_redundant = 0, ray_facets = 0;
   long inconsistent = 0;  // active sets whose law fails at the centre (ComputeRegion)
 };

@@ -160,9 +160,9 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
   work_.clear();
   in_work_.assign(m, 0);
   k_ = 0;
-  slack_.resize(m);
+  if (slack_.size() < m) slack_.resize(m + 16);  // (kept between LPs: the row counts vary)
   MatVec(G.data(), G.outerStride(), m, d, x.data(), slack_.data());
-  slack_ = h - slack_;
+  slack_.head(m) = h - slack_.head(m);
   for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
   if (start) {
     // The vertex's factor, when its rows are enabled rows tight at x (else
@@ -258,7 +258,7 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
       return ActiveSetLpStatus::kUnbounded;
     }
     x.noalias() += best_t * p_;
-    slack_.noalias() -= best_t * gp;
+    slack_.head(m).noalias() -= best_t * gp;
     for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
     slack_(best) = 0.0;
     zero_steps = best_t <= 1e-14 ? zero_steps + 1 : 0;
@@ -272,8 +272,11 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
 
 void VertexCache::Add(const ActiveSetLp& lp, const Eigen::VectorXd& x) {
   if (lp.k_ != x.size()) return;  // not a vertex
-  if (v_.size() < kSize) v_.emplace_back();
-  std::rotate(v_.rbegin(), v_.rbegin() + 1, v_.rend());
+  if (n_ < kSize) ++n_;
+  if (v_.size() < n_) v_.emplace_back();
+  // The slot past the kept ones (or the oldest) to the front, where the
+  // copies reuse its storage: no allocation once the slots have their sizes.
+  std::rotate(v_.begin(), v_.begin() + (n_ - 1), v_.begin() + n_);
   v_[0].x = x;
   v_[0].U = lp.U_;
   v_[0].R = lp.R_;
@@ -283,11 +286,11 @@ void VertexCache::Add(const ActiveSetLp& lp, const Eigen::VectorXd& x) {
 const VertexCache::Vertex* VertexCache::Best(const Eigen::VectorXd& c, double* value) const {
   const Vertex* best = nullptr;
   *value = -std::numeric_limits<double>::infinity();
-  for (const Vertex& v : v_) {
-    const double cv = c.dot(v.x);
+  for (std::size_t i = 0; i < n_; ++i) {
+    const double cv = c.dot(v_[i].x);
     if (cv > *value) {
       *value = cv;
-      best = &v;
+      best = &v_[i];
     }
   }
   return best;
@@ -309,13 +312,18 @@ EMPC_CPU_CLONES bool VertexCache::InCone(const Vertex& v, const Eigen::VectorXd&
 
 void VertexCache::Prune(const Eigen::Ref<const Eigen::RowVectorXd>& g, double h) {
   const double tol = 1e-12 * (1.0 + std::abs(h));
-  v_.erase(std::remove_if(v_.begin(), v_.end(), [&](const Vertex& v) { return g.dot(v.x) > h + tol; }),
-           v_.end());
+  std::size_t kept = 0;  // (in order; the dropped slots keep their storage past n_)
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (g.dot(v_[i].x) > h + tol) continue;
+    if (i != kept) std::swap(v_[i], v_[kept]);
+    ++kept;
+  }
+  n_ = kept;
 }
 
 const Eigen::VectorXd* VertexCache::Find(const Eigen::VectorXd& c) {
   const double tol = -1e-12 * (1.0 + c.norm());
-  for (std::size_t i = 0; i < v_.size(); ++i) {
+  for (std::size_t i = 0; i < n_; ++i) {
     if (!InCone(v_[i], c, tol)) continue;
     if (i > 0) std::swap(v_[i], v_[0]);
     return &v_[0].x;

@@ -72,7 +72,7 @@ class ActiveSetLp {
 class VertexCache {
  public:
   static constexpr std::size_t kSize = 8;
-  void Clear() { v_.clear(); }
+  void Clear() { n_ = 0; }
   /// The rows gained g'x <= h: forgets the vertices beyond it. A vertex
   /// that satisfies it stays a vertex, optimal for the same objectives
   /// (its polytope only shrank around it).
@@ -90,7 +90,8 @@ class VertexCache {
 
  private:
   bool InCone(const Vertex& v, const Eigen::VectorXd& c, double tol);
-  std::vector<Vertex> v_;
+  std::vector<Vertex> v_;  // the first n_ are kept; the others are spare storage
+  std::size_t n_ = 0;
   Eigen::VectorXd mu_;
 };
 
