@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: MIT
-// The online QP of the paper's MPCs warm-started as the explicit
-// controller's fallback is (from a table region's active set, at a theta
-// the table does not cover): it must reach the cold solve's answer.
+// The online QP of the paper's MPCs, warm-started as the controllers start
+// it (the explicit controller's fallback from a table region's active set,
+// the online controller from the previous sample's working set), must reach
+// the cold solve's status and input.
 #include <gtest/gtest.h>
 
 #include <random>
@@ -28,10 +29,19 @@ void SetUpCase(const char* scenario, Fallback* f) {
   ASSERT_TRUE(f->chain.Setup(f->data, {}, &error)) << error;
 }
 
-// Solves at theta = (x - x_e, sigma, r - y_e) warm-started from the stored
-// row codes (2 k: upper side of QP row k, 2 k + 1: lower side), as
-// ExplicitController does on a miss; no codes: from the previous solve's
-// working set, as OnlineMpcController does from sample to sample.
+// c's QP at theta = (x - x_e, sigma, r - y_e).
+online::ControlOutput SolveAt(online::OnlineMpcController& c, const regions::ControllerData& d,
+                              const std::vector<double>& theta) {
+  Eigen::VectorXd x(6), r(2);
+  for (int i = 0; i < 6; ++i) x(i) = theta[i] + d.x_e[i];
+  for (int i = 0; i < 2; ++i) r(i) = theta[8 + i] + d.y_e[i];
+  return c.Solve(x, Eigen::Vector2d(theta[6], theta[7]), r);
+}
+
+// The QP at theta warm-started from the stored row codes (2 k: upper side
+// of QP row k, 2 k + 1: lower side), as ExplicitController does on a miss;
+// no codes: from the previous solve's working set, as OnlineMpcController
+// does from sample to sample.
 online::ControlOutput SolveWarm(Fallback* f, const std::vector<double>& theta,
                                 const std::vector<int>& codes) {
   std::vector<int> rows;
@@ -42,18 +52,12 @@ online::ControlOutput SolveWarm(Fallback* f, const std::vector<double>& theta,
   }
   if (!codes.empty())  // (else the previous solve's working set stays)
     f->warm.mutable_qp().SetWorkingSet(rows.data(), sides.data(), static_cast<int>(rows.size()));
-  Eigen::VectorXd x(6), r(2);
-  for (int i = 0; i < 6; ++i) x(i) = theta[i] + f->data.x_e[i];
-  for (int i = 0; i < 2; ++i) r(i) = theta[8 + i] + f->data.y_e[i];
-  return f->warm.Solve(x, Eigen::Vector2d(theta[6], theta[7]), r);
+  return SolveAt(f->warm, f->data, theta);
 }
 
 online::ControlOutput SolveCold(Fallback* f, const std::vector<double>& theta) {
   f->cold.mutable_qp().ClearWorkingSet();
-  Eigen::VectorXd x(6), r(2);
-  for (int i = 0; i < 6; ++i) x(i) = theta[i] + f->data.x_e[i];
-  for (int i = 0; i < 2; ++i) r(i) = theta[8 + i] + f->data.y_e[i];
-  return f->cold.Solve(x, Eigen::Vector2d(theta[6], theta[7]), r);
+  return SolveAt(f->cold, f->data, theta);
 }
 
 // Found by a scan of 20 000 random theta of the default paper-case3 N = 20
@@ -154,10 +158,7 @@ TEST(FallbackQp, RandomWarmStartsReachTheColdSolution) {
       for (int c = 0; c < count; ++c) codes.push_back(static_cast<int>(rng() % (2 * m)));
       const online::ControlOutput c = SolveCold(&f, theta);
       const online::ControlOutput w = SolveWarm(&f, theta, codes);
-      Eigen::VectorXd x(6), r(2);
-      for (int i = 0; i < 6; ++i) x(i) = theta[i] + f.data.x_e[i];
-      for (int i = 0; i < 2; ++i) r(i) = theta[8 + i] + f.data.y_e[i];
-      const online::ControlOutput h = f.chain.Solve(x, Eigen::Vector2d(theta[6], theta[7]), r);
+      const online::ControlOutput h = SolveAt(f.chain, f.data, theta);
       EXPECT_STREQ(online::ToString(h.qp_status), online::ToString(c.qp_status))
           << k.name << " trial " << trial;
       EXPECT_NEAR(h.u(0), c.u(0), 1e-7) << k.name << " trial " << trial;
