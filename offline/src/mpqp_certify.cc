@@ -141,6 +141,22 @@ std::string ExactKkt(const MpqpProblem& p, const std::vector<int>& W, const QVec
   return {};
 }
 
+// b_i + B_i theta, enclosed (the rounding mode must be upward).
+IA RowRhs(const MpqpProblem& p, int i, const Eigen::VectorXd& th) {
+  IA v = IA(p.b(i));
+  for (Eigen::Index j = 0; j < th.size(); ++j)
+    if (p.B(i, j) != 0) v += IA(p.B(i, j)) * IA(th(j));
+  return v;
+}
+
+// -(f_i + F_i theta), enclosed (likewise).
+IA StationarityRhs(const MpqpProblem& p, int i, const Eigen::VectorXd& th) {
+  IA v = -IA(p.f(i));
+  for (Eigen::Index j = 0; j < th.size(); ++j)
+    if (p.F(i, j) != 0) v -= IA(p.F(i, j)) * IA(th(j));
+  return v;
+}
+
 // The KKT system of W at theta, K x = rhs with K = [H A_W'; A_W 0] and
 // rhs = [-(f + F theta); b_W + B_W theta], enclosed by a verified solve
 // (Rump's method): with xt an approximate solution and R an approximate
@@ -153,14 +169,6 @@ std::string ExactKkt(const MpqpProblem& p, const std::vector<int>& W, const QVec
 // multiplier >= 0 and every other row held. Then *z_out = xt's z and
 // *z_radius bounds |z - xt's z|_inf. False (cannot tell, or K too badly
 // conditioned for the bound): the caller solves exactly.
-// b_i + B_i theta, enclosed (the rounding mode must be upward).
-IA RowRhs(const MpqpProblem& p, int i, const Eigen::VectorXd& th) {
-  IA v = IA(p.b(i));
-  for (Eigen::Index j = 0; j < th.size(); ++j)
-    if (p.B(i, j) != 0) v += IA(p.B(i, j)) * IA(th(j));
-  return v;
-}
-
 bool VerifiedKkt(const MpqpProblem& p, const std::vector<int>& W, const Eigen::VectorXd& th,
                  Eigen::VectorXd* z_out, double* z_radius) {
   const int n = p.num_variables(), k = static_cast<int>(W.size()), m = p.num_constraints();
@@ -179,10 +187,7 @@ bool VerifiedKkt(const MpqpProblem& p, const std::vector<int>& W, const Eigen::V
   {
     std::vector<IA> r(N);
     for (int i = 0; i < N; ++i) {
-      // rhs_i: -(f_i + F_i theta) above, b_W + B_W theta below.
-      IA v = i < n ? -IA(p.f(i)) : RowRhs(p, W[i - n], th);
-      for (Eigen::Index j = 0; j < th.size() && i < n; ++j)
-        if (p.F(i, j) != 0) v -= IA(p.F(i, j)) * IA(th(j));
+      IA v = i < n ? StationarityRhs(p, i, th) : RowRhs(p, W[i - n], th);
       for (int j = 0; j < N; ++j)
         if (K(i, j) != 0) v -= IA(K(i, j)) * IA(xt(j));
       r[i] = v;

@@ -888,6 +888,18 @@ bool ActiveSetQp::Setup(const Eigen::MatrixXd& H, const Eigen::MatrixXd& A,
   return true;
 }
 
+namespace {
+// The status of a phase that did not end optimal (a cycle from a cold start
+// counts as the iteration cap).
+QpStatus Unsolved(internal::CoreStatus cs) noexcept {
+  switch (cs) {
+    case internal::CoreStatus::kInfeasible: return QpStatus::kInfeasible;
+    case internal::CoreStatus::kInaccurate: return QpStatus::kInaccurate;
+    default: return QpStatus::kMaxIterations;
+  }
+}
+}  // namespace
+
 QpStatus ActiveSetQp::Solve(const Eigen::Ref<const Eigen::VectorXd>& f,
                             const Eigen::Ref<const Eigen::VectorXd>& lb,
                             const Eigen::Ref<const Eigen::VectorXd>& ub, bool warm_start) noexcept {
@@ -930,9 +942,7 @@ QpStatus ActiveSetQp::Solve(const Eigen::Ref<const Eigen::VectorXd>& f,
   // their optimum. Only the iteration cap ends the solve here.
   const bool to_soft = num_soft_ > 0 && cs != internal::CoreStatus::kMaxIterations;
   if (!to_soft) {
-    status_ = cs == internal::CoreStatus::kInfeasible   ? QpStatus::kInfeasible
-              : cs == internal::CoreStatus::kInaccurate ? QpStatus::kInaccurate
-                                                        : QpStatus::kMaxIterations;
+    status_ = Unsolved(cs);
     MapOutputs(false);
     return status_;
   }
@@ -959,9 +969,7 @@ QpStatus ActiveSetQp::Solve(const Eigen::Ref<const Eigen::VectorXd>& f,
     status_ = QpStatus::kOptimalSoft;
     slack_ = std::max(0.0, soft_->z()(n_));
   } else {
-    status_ = cs == internal::CoreStatus::kInfeasible   ? QpStatus::kInfeasible
-              : cs == internal::CoreStatus::kInaccurate ? QpStatus::kInaccurate
-                                                        : QpStatus::kMaxIterations;
+    status_ = Unsolved(cs);
   }
   MapOutputs(true);
   return status_;
