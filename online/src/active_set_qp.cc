@@ -190,6 +190,9 @@ enum class CoreStatus { kOptimal, kInfeasible, kMaxIterations, kCycled, kInaccur
 
 // Full steps over which a repeated working set is looked for (a cycle).
 constexpr int kCycleWindow = 16;
+// Relative residual of the active rows at rounding level: Polish corrects
+// only above it, and a second pass runs only when the first corrected.
+constexpr double kPolishResidual = 1e-13;
 // Relative residual of the active rows after one polish above which a
 // solution is not trusted (Finish).
 constexpr double kInaccurateResidual = 1e-8;
@@ -694,7 +697,8 @@ class DualActiveSetCore {
   // minimum-H-norm correction dz = H^{-1} Ahat_W' G^{-1} r (Ahat_W dz = r) and
   // lambda -= G^{-1} r, which keeps Hz + f + Ahat'lambda = 0.
   // Returns the largest |r_p| / (1 + |b_p|) found (before the correction,
-  // which is skipped when that is already at rounding level, <= 1e-13).
+  // which is skipped when that is already at rounding level,
+  // kPolishResidual).
   double Polish() noexcept {
     double worst = 0.0;
     for (int p = 0; p < k_; ++p) {
@@ -705,7 +709,7 @@ class DualActiveSetCore {
       const double rel = std::abs(y_(p)) / (1.0 + std::abs(b));
       worst = rel > worst || std::isnan(rel) ? rel : worst;
     }
-    if (!(worst > 1e-13)) return worst;
+    if (!(worst > kPolishResidual)) return worst;
     CholSolve(y_);
     for (int p = 0; p < k_; ++p) {
       z_.noalias() += y_(p) * HinvAt_.col(ws_row_[p]);
@@ -729,7 +733,7 @@ class DualActiveSetCore {
     MultiAxpy(z_.data(), n_, HinvAt_.data(), HinvAt_.outerStride(), ws_row_.data(), lam_.data(), k_);
     if (target >= 0 && std::isfinite(tau)) z_.noalias() -= (sigma * tau) * HinvAt_.col(target);
     bool accurate = true;
-    if (polish && Polish() > 1e-13) accurate = !(Polish() > kInaccurateResidual);
+    if (polish && Polish() > kPolishResidual) accurate = !(Polish() > kInaccurateResidual);
     if (!z_.allFinite()) {
       z_.setZero();
       accurate = false;
@@ -915,16 +919,16 @@ QpStatus ActiveSetQp::Solve(const Eigen::Ref<const Eigen::VectorXd>& f,
   // gets one cold solve with the iterations left; a cold solve's verdict
   // stands.
   const int max_iter = options_.max_iterations;
-  auto run = [&](internal::DualActiveSetCore& core, const Eigen::Ref<const Eigen::VectorXd>& f_,
-                 const Eigen::Ref<const Eigen::VectorXd>& lb_,
-                 const Eigen::Ref<const Eigen::VectorXd>& ub_) {
+  auto run = [&](internal::DualActiveSetCore& core, const Eigen::Ref<const Eigen::VectorXd>& fp,
+                 const Eigen::Ref<const Eigen::VectorXd>& lbp,
+                 const Eigen::Ref<const Eigen::VectorXd>& ubp) {
     int it = 0;
     internal::CoreStatus cs =
-        core.Solve(f_, lb_, ub_, warm_start, std::max(1, max_iter - iterations_), &it);
+        core.Solve(fp, lbp, ubp, warm_start, std::max(1, max_iter - iterations_), &it);
     iterations_ += it;
     if (warm_start && (cs == internal::CoreStatus::kCycled || cs == internal::CoreStatus::kInaccurate) &&
         iterations_ < max_iter) {
-      cs = core.Solve(f_, lb_, ub_, false, max_iter - iterations_, &it);
+      cs = core.Solve(fp, lbp, ubp, false, max_iter - iterations_, &it);
       iterations_ += it;
     }
     return cs;

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <string>
 #include <vector>
 
 #include "empc/offline/mpc_formulation.h"
@@ -60,6 +61,14 @@ online::ControlOutput SolveCold(Fallback* f, const std::vector<double>& theta) {
   return SolveAt(f->cold, f->data, theta);
 }
 
+// o ends as the cold solve c: the same status, both inputs within tol.
+void ExpectAsCold(const online::ControlOutput& o, const online::ControlOutput& c, double tol,
+                  const std::string& what) {
+  EXPECT_STREQ(online::ToString(o.qp_status), online::ToString(c.qp_status)) << what;
+  EXPECT_NEAR(o.u(0), c.u(0), tol) << what;
+  EXPECT_NEAR(o.u(1), c.u(1), tol) << what;
+}
+
 // Found by a scan of 20 000 random theta of the default paper-case3 N = 20
 // table (session 21): the nearest candidate's active set (below) as the warm
 // start, hard rows infeasible at theta. The working set grew to 38 rows of
@@ -77,10 +86,8 @@ TEST(FallbackQp, WarmStartThatCycledReachesTheColdSolution) {
   const online::ControlOutput c = SolveCold(&f, theta);
   ASSERT_EQ(c.qp_status, online::QpStatus::kOptimalSoft);
   const online::ControlOutput w = SolveWarm(&f, theta, codes);
-  EXPECT_STREQ(online::ToString(w.qp_status), "optimal_soft");
+  ExpectAsCold(w, c, 1e-9, "warm");
   EXPECT_LT(w.iterations, 1000);
-  EXPECT_NEAR(w.u(0), c.u(0), 1e-9);
-  EXPECT_NEAR(w.u(1), c.u(1), 1e-9);
 }
 
 // Found by a scan of 2 x 10^5 random theta of the default paper-case2
@@ -120,8 +127,7 @@ TEST(FallbackQp, IllConditionedStepsEndInTheSoftSolution) {
         EXPECT_LE(o->u(i), f.data.u_max[i] + 1e-9);
       }
     }
-    EXPECT_NEAR(w.u(0), c.u(0), 1e-7);
-    EXPECT_NEAR(w.u(1), c.u(1), 1e-7);
+    ExpectAsCold(w, c, 1e-7, "warm");
   }
 }
 
@@ -159,17 +165,12 @@ TEST(FallbackQp, RandomWarmStartsReachTheColdSolution) {
       const online::ControlOutput c = SolveCold(&f, theta);
       const online::ControlOutput w = SolveWarm(&f, theta, codes);
       const online::ControlOutput h = SolveAt(f.chain, f.data, theta);
-      EXPECT_STREQ(online::ToString(h.qp_status), online::ToString(c.qp_status))
-          << k.name << " trial " << trial;
-      EXPECT_NEAR(h.u(0), c.u(0), 1e-7) << k.name << " trial " << trial;
-      EXPECT_NEAR(h.u(1), c.u(1), 1e-7) << k.name << " trial " << trial;
+      const std::string what = std::string(k.name) + " trial " + std::to_string(trial);
+      ExpectAsCold(h, c, 1e-7, what + " (chain)");
       ASSERT_TRUE(c.qp_status == online::QpStatus::kOptimal ||
                   c.qp_status == online::QpStatus::kOptimalSoft)
-          << k.name << " trial " << trial;
-      EXPECT_STREQ(online::ToString(w.qp_status), online::ToString(c.qp_status))
-          << k.name << " trial " << trial;
-      EXPECT_NEAR(w.u(0), c.u(0), 1e-7) << k.name << " trial " << trial;
-      EXPECT_NEAR(w.u(1), c.u(1), 1e-7) << k.name << " trial " << trial;
+          << what;
+      ExpectAsCold(w, c, 1e-7, what);
       soft += c.qp_status == online::QpStatus::kOptimalSoft;
     }
     EXPECT_GT(soft, 0) << k.name << ": the sample should reach infeasible hard rows too";
