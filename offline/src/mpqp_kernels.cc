@@ -5,13 +5,48 @@
 
 namespace empc::offline::internal {
 
+// Eight rows at a time, their sums in registers over the d columns (the
+// column-by-column update of y in memory waited on each store: 61 % of
+// this function's samples were its store). Each y_i is still 0 + g_i0 x_0
+// + g_i1 x_1 + ... in column order, fused where the clone fuses, so the
+// results are those of the column-by-column loop bit for bit.
 EMPC_CPU_CLONES void MatVec(const double* G, Eigen::Index ld, int m, int d, const double* x,
                              double* y) {
-  for (int i = 0; i < m; ++i) y[i] = 0.0;
-  for (int j = 0; j < d; ++j) {
-    const double xj = x[j];
-    const double* g = G + j * ld;
-    for (int i = 0; i < m; ++i) y[i] += g[i] * xj;
+  int i = 0;
+  for (; i + 8 <= m; i += 8) {
+    V4 a0 = {0.0, 0.0, 0.0, 0.0}, a1 = a0;
+    const double* g = G + i;
+    for (int j = 0; j < d; ++j, g += ld) {
+      const double xj = x[j];
+      const V4 xv = {xj, xj, xj, xj};
+      a0 += EMPC_LD4(g) * xv;
+      a1 += EMPC_LD4(g + 4) * xv;
+    }
+    EMPC_ST4(y + i, a0);
+    EMPC_ST4(y + i + 4, a1);
+  }
+  for (; i + 4 <= m; i += 4) {
+    V4 a0 = {0.0, 0.0, 0.0, 0.0};
+    const double* g = G + i;
+    for (int j = 0; j < d; ++j, g += ld) {
+      const double xj = x[j];
+      a0 += EMPC_LD4(g) * V4{xj, xj, xj, xj};
+    }
+    EMPC_ST4(y + i, a0);
+  }
+  if (i < m) {
+    // The last one to three rows as lanes of one vector (zero beyond m):
+    // each lane rounds as a row of the loops above (a scalar loop here
+    // would be vectorised across the columns, unfused).
+    const int rem = m - i;
+    V4 a0 = {0.0, 0.0, 0.0, 0.0};
+    const double* g = G + i;
+    for (int j = 0; j < d; ++j, g += ld) {
+      const double xj = x[j];
+      const V4 gj = {g[0], rem > 1 ? g[1] : 0.0, rem > 2 ? g[2] : 0.0, 0.0};
+      a0 += gj * V4{xj, xj, xj, xj};
+    }
+    for (int l = 0; l < rem; ++l) y[i + l] = a0[l];
   }
 }
 

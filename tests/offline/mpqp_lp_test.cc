@@ -125,6 +125,38 @@ TEST(MpqpKernels, MatVecIsTheProductWithAnyLeadingDimension) {
   }
 }
 
+// Bit for bit the column-by-column loop y_i = 0 + g_i0 x_0 + g_i1 x_1 + ...
+// (fused multiply-adds in the x86-64-v3 clone, which the CPU runs when it
+// has them; separate roundings in the baseline one): the mp-QP's
+// partitions do not change with the kernel's blocking.
+TEST(MpqpKernels, MatVecRoundsAsTheColumnLoop) {
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
+  const bool fused = __builtin_cpu_supports("x86-64-v3");
+#else
+  const bool fused = false;
+#endif
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n01;
+  long compared = 0;
+  for (int m = 1; m <= 40; ++m) {
+    for (int d : {1, 3, 10, 11}) {
+      Eigen::MatrixXd big(m + 3, d);
+      for (int i = 0; i < big.size(); ++i) big.data()[i] = n01(rng);
+      Eigen::VectorXd x(d), y(m), ref = Eigen::VectorXd::Zero(m);
+      for (int i = 0; i < d; ++i) x(i) = n01(rng);
+      MatVec(big.data() + 1, big.rows(), m, d, x.data(), y.data());  // rows 1 .. m
+      for (int j = 0; j < d; ++j)
+        for (int i = 0; i < m; ++i) {
+          const double a = big(i + 1, j);
+          ref(i) = fused ? std::fma(a, x(j), ref(i)) : ref(i) + a * x(j);
+        }
+      for (int i = 0; i < m; ++i, ++compared)
+        ASSERT_EQ(y(i), ref(i)) << m << " x " << d << ", row " << i;
+    }
+  }
+  EXPECT_EQ(compared, 4 * 820);
+}
+
 // The unique smallest slack_i / g_i over the admitted rows with g_i > 1e-12,
 // or -1 on a tie within 1e-7 relative + 1e-12 or no such row.
 int FirstHitReference(const Eigen::VectorXd& g, const Eigen::VectorXd& s, const std::vector<char>* en,
