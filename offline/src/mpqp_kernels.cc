@@ -1,9 +1,12 @@
 // SPDX-License-Identifier: MIT
 #include "mpqp_kernels.h"
 
+#include <algorithm>
 #include <limits>
 
 namespace empc::offline::internal {
+
+typedef long long L4 __attribute__((vector_size(32), aligned(8)));  // a V4 comparison's lanes
 
 // Eight rows at a time, their sums in registers over the d columns (the
 // column-by-column update of y in memory waited on each store: 61 % of
@@ -90,6 +93,69 @@ EMPC_CPU_CLONES int FirstHit(const double* g, const double* s, int r, const char
   for (i = 0; i < r; ++i)
     if (t[i] == a) return i;
   return -1;
+}
+
+// Pass 1 (vectors): q_i = s_i / g_i on the rows that count (+inf on the
+// others), and their minimum q0. Pass 2: the sequential scan, over the
+// rows with q_i <= T = q0 (1 + 1e-9) only. It ends at the same row as
+// over all rows when no q_i lies in (T, max(q0 (1 + 1e-8), 1e-150)]:
+// every other row's ratio then exceeds every such row's by ~1e-8 relative
+// (and its products s_i g_b do not underflow), far beyond the products'
+// rounding, so such a row never replaces one near the minimum, and the
+// first near-minimum row replaces whatever the scan held before it, as it
+// does the initial 1 / 0. Otherwise (rare) the scan runs over all rows.
+EMPC_CPU_CLONES int RatioTest(const double* g, const double* s, const char* enabled,
+                               const char* in_work, int m, double thr, double* q) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  const V4 inf4 = {kInf, kInf, kInf, kInf}, thr4 = {thr, thr, thr, thr};
+  V4 m4 = inf4;
+  int i = 0;
+  for (; i + 4 <= m; i += 4) {
+    const V4 gi = EMPC_LD4(g + i);
+    const auto counts = [&](int k) { return double(enabled[k] != 0 && in_work[k] == 0); };
+    const V4 e = {counts(i), counts(i + 1), counts(i + 2), counts(i + 3)};
+    const V4 qi = ((gi > thr4) & (e != V4{})) ? EMPC_LD4(s + i) / gi : inf4;
+    EMPC_ST4(q + i, qi);
+    m4 = qi < m4 ? qi : m4;
+  }
+  double q0 = std::min(std::min(m4[0], m4[1]), std::min(m4[2], m4[3]));
+  for (; i < m; ++i) {
+    q[i] = g[i] > thr && enabled[i] && !in_work[i] ? s[i] / g[i] : kInf;
+    q0 = q[i] < q0 ? q[i] : q0;
+  }
+  if (!(q0 < kInf)) return -1;
+  const double cut = q0 * (1 + 1e-9), gap = std::max(q0 * (1 + 1e-8), 1e-150);
+  double best_s = 1.0, best_g = 0.0;  // s / g of the best row (+inf)
+  int best = -1;
+  bool near_cut = false;
+  const auto consider = [&](int k) {
+    if (s[k] * best_g < best_s * g[k]) {
+      best_s = s[k];
+      best_g = g[k];
+      best = k;
+    }
+  };
+  // (q_i <= cut and cut < q_i <= gap as lane masks, a vector at a time;
+  // +inf and NaN are in neither)
+  const V4 cut4 = {cut, cut, cut, cut}, gap4 = {gap, gap, gap, gap};
+  int k = 0;
+  for (; k + 4 <= m; k += 4) {
+    const V4 qk = EMPC_LD4(q + k);
+    const L4 in = qk <= cut4, between = (qk > cut4) & (qk <= gap4);
+    near_cut |= (between[0] | between[1] | between[2] | between[3]) != 0;
+    if ((in[0] | in[1] | in[2] | in[3]) == 0) continue;
+    for (int l = 0; l < 4; ++l)
+      if (in[l]) consider(k + l);
+  }
+  for (; k < m; ++k) {
+    if (q[k] <= cut) consider(k);
+    near_cut |= q[k] > cut && q[k] <= gap;
+  }
+  if (!near_cut) return best;
+  best_s = 1.0, best_g = 0.0, best = -1;  // the scan over every row that counts
+  for (k = 0; k < m; ++k)
+    if (q[k] < kInf) consider(k);
+  return best;
 }
 
 }  // namespace empc::offline::internal

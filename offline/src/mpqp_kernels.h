@@ -41,4 +41,14 @@ void MatVec(const double* G, Eigen::Index ld, int m, int d, const double* x, dou
 int FirstHit(const double* g, const double* s, int r, const char* enabled, int also,
              double* scratch, double* t1);
 
+// The LP's ratio test: over the rows i < m with g_i > thr, enabled[i] and
+// !in_work[i], the one first in index order that the scan
+//   best = -1;  for i: if (s_i g_best < s_best g_i) best = i
+// (s_best / g_best = 1 / 0 before the first) keeps; -1 when there is
+// none. The same row as that scan, found by a vector pass over the
+// ratios s_i / g_i and the scan over the rows near their minimum only.
+// `scratch` holds at least m + 3 doubles.
+int RatioTest(const double* g, const double* s, const char* enabled, const char* in_work, int m,
+              double thr, double* scratch);
+
 }  // namespace empc::offline::internal

@@ -157,6 +157,7 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
     p_.resize(d);
   }
   if (gp_.size() < std::max(m, d)) gp_.resize(std::max(m, d) + 16);
+  if (ratio_.size() < m + 3) ratio_.resize(m + 16);
   work_.clear();
   in_work_.assign(m, 0);
   k_ = 0;
@@ -231,23 +232,12 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
     // Ratio test.
     auto gp = gp_.head(m);
     MatVec(G.data(), G.outerStride(), m, d, p_.data(), gp.data());
-    // min over rows of slack_i / gp_i, compared as slack_i * gp_best <
-    // slack_best * gp_i (both gp > 0): no division in the loop.
-    double best_s = 1.0, best_g = 0.0;  // slack / gp of the best row (+inf)
-    int best = -1;
-    const double thr = 1e-7 * pnorm;  // entering rows stay well independent
-    const double* gpd = gp.data();
-    const double* sd = slack_.data();
-    for (int i = 0; i < m; ++i) {
-      const double g = gpd[i];
-      if (g <= thr || !enabled[i] || in_work_[i]) continue;
-      if (sd[i] * best_g < best_s * g) {
-        best_s = sd[i];
-        best_g = g;
-        best = i;
-      }
-    }
-    const double best_t = best >= 0 ? best_s / best_g : std::numeric_limits<double>::infinity();
+    // The smallest slack_i / gp_i over the rows that can block (gp_i above
+    // thr: entering rows stay well independent), as the division-free scan
+    // slack_i gp_best < slack_best gp_i picks it (RatioTest).
+    const int best = RatioTest(gp.data(), slack_.data(), enabled.data(), in_work_.data(), m,
+                               1e-7 * pnorm, ratio_.data());
+    const double best_t = best >= 0 ? slack_(best) / gp(best) : std::numeric_limits<double>::infinity();
     if (best < 0) {
       // Unbounded ray: reach the stop value along it when it is finite.
       const double cp = c.dot(p_);

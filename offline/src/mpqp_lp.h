@@ -57,6 +57,7 @@ class ActiveSetLp {
   Eigen::VectorXd slack_;
   Eigen::MatrixXd U_, R_;  // d x d, d x d (leading k columns used)
   Eigen::VectorXd gp_, p_, mu_;
+  Eigen::VectorXd ratio_;  // the ratio test's scratch (RatioTest)
   Eigen::VectorXd uc_, cu_, v_;  // AddRow's U'v; U'c; AddRow's new column
   int k_ = 0;
   int iterations_ = 0;

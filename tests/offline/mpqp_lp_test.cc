@@ -157,6 +157,68 @@ TEST(MpqpKernels, MatVecRoundsAsTheColumnLoop) {
   EXPECT_EQ(compared, 4 * 820);
 }
 
+// The ratio test's reference: the division-free scan over the rows that
+// can block, in index order.
+int RatioTestReference(const Eigen::VectorXd& g, const Eigen::VectorXd& s,
+                       const std::vector<char>& en, const std::vector<char>& work, double thr) {
+  double best_s = 1.0, best_g = 0.0;
+  int best = -1;
+  for (int i = 0; i < g.size(); ++i) {
+    if (g(i) <= thr || !en[i] || work[i]) continue;
+    if (s(i) * best_g < best_s * g(i)) {
+      best_s = s(i);
+      best_g = g(i);
+      best = i;
+    }
+  }
+  return best;
+}
+
+// RatioTest picks the reference scan's row, also among ratios that agree to
+// a few ulps or lie just beyond its cut (the full scan's path), exact zeros,
+// rows at the threshold and NaN.
+TEST(MpqpKernels, RatioTestIsTheSequentialScan) {
+  std::mt19937 rng(13);
+  std::normal_distribution<double> n01;
+  std::uniform_real_distribution<double> u01(0, 1);
+  int found = 0, near = 0, none = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    const int m = 1 + trial % 45;
+    Eigen::VectorXd g(m), s(m);
+    std::vector<char> en(m), work(m);
+    const double base = u01(rng);
+    for (int i = 0; i < m; ++i) {
+      g(i) = trial % 9 == 0 ? -std::abs(n01(rng)) : n01(rng);
+      switch (trial % 4) {
+        case 0: s(i) = u01(rng); break;
+        case 1: s(i) = std::floor(3 * u01(rng)); break;  // exact zeros and ties
+        case 2: s(i) = base * g(i) * (1 + 1e-15 * std::floor(8 * u01(rng))); break;  // ulps apart
+        default: s(i) = base * g(i) * (1 + 2e-9 * u01(rng) * (u01(rng) < 0.3)); break;  // near the cut
+      }
+      s(i) = std::abs(s(i));
+      if (trial % 97 == 0 && i == m / 2) s(i) = std::numeric_limits<double>::quiet_NaN();
+      if (trial % 89 == 0 && i == m - 1) s(i) = 1e-310;  // a subnormal slack beside exact zeros
+      en[i] = u01(rng) < 0.85;
+      work[i] = u01(rng) < 0.1;
+    }
+    const double thr = trial % 3 == 0 ? 0.0 : 1e-3;
+    if (trial % 11 == 0) {  // a row exactly at the threshold (never blocks) with the least slack
+      g(0) = thr;
+      s(0) = 0.0;
+      en[0] = 1;
+      work[0] = 0;
+    }
+    std::vector<double> scratch(m + 3);
+    const int want = RatioTestReference(g, s, en, work, thr);
+    const int got = RatioTest(g.data(), s.data(), en.data(), work.data(), m, thr, scratch.data());
+    ASSERT_EQ(got, want) << "trial " << trial;
+    ++(want < 0 ? none : trial % 4 == 3 ? near : found);
+  }
+  EXPECT_GT(found, 10000);  // every kind of row set met
+  EXPECT_GT(near, 3000);
+  EXPECT_GT(none, 500);
+}
+
 // The unique smallest slack_i / g_i over the admitted rows with g_i > 1e-12,
 // or -1 on a tie within 1e-7 relative + 1e-12 or no such row.
 int FirstHitReference(const Eigen::VectorXd& g, const Eigen::VectorXd& s, const std::vector<char>* en,
