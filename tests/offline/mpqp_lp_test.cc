@@ -197,7 +197,7 @@ TEST(MpqpKernels, RatioTestIsTheSequentialScan) {
       }
       s(i) = std::abs(s(i));
       if (trial % 97 == 0 && i == m / 2) s(i) = std::numeric_limits<double>::quiet_NaN();
-      if (trial % 89 == 0 && i == m - 1) s(i) = 1e-310;  // a subnormal slack beside exact zeros
+      if (trial % 89 == 0 && i == m - 1) s(i) = 1e-310;  // a subnormal slack
       en[i] = u01(rng) < 0.85;
       work[i] = u01(rng) < 0.1;
     }
@@ -215,7 +215,7 @@ TEST(MpqpKernels, RatioTestIsTheSequentialScan) {
     ++(want < 0 ? none : trial % 4 == 3 ? near : found);
   }
   EXPECT_GT(found, 10000);  // every kind of row set met
-  EXPECT_GT(near, 3000);
+  EXPECT_GT(near, 3000);  // (row sets with ratios up to 2e-9 apart)
   EXPECT_GT(none, 500);
 }
 
