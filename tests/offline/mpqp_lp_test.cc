@@ -11,6 +11,7 @@
 
 #include "mpqp_kernels.h"
 #include "mpqp_lp.h"
+#include "support/sanitized.h"
 
 namespace empc::offline::internal {
 namespace {
@@ -128,8 +129,11 @@ TEST(MpqpKernels, MatVecIsTheProductWithAnyLeadingDimension) {
 // Bit for bit the column-by-column loop y_i = 0 + g_i0 x_0 + g_i1 x_1 + ...
 // (fused multiply-adds in the x86-64-v3 clone, which the CPU runs when it
 // has them; separate roundings in the baseline one): the mp-QP's
-// partitions do not change with the kernel's blocking.
+// partitions do not change with the kernel's blocking. A property of the
+// Release build: the sanitized pass compiles at -O1, where GCC fuses
+// fewer of the multiply-adds (there this test failed on a 1 x 11 product).
 TEST(MpqpKernels, MatVecRoundsAsTheColumnLoop) {
+  if (empc::testing::kSanitized) GTEST_SKIP() << "-O1: other fused multiply-adds";
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
   const bool fused = __builtin_cpu_supports("x86-64-v3");
 #else
