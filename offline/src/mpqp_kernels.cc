@@ -11,8 +11,9 @@ typedef long long L4 __attribute__((vector_size(32), aligned(8)));  // a V4 comp
 // Eight rows at a time, their sums in registers over the d columns (the
 // column-by-column update of y in memory waited on each store: 61 % of
 // this function's samples were its store). Each y_i is still 0 + g_i0 x_0
-// + g_i1 x_1 + ... in column order, fused where the clone fuses, so the
-// results are those of the column-by-column loop bit for bit.
+// + g_i1 x_1 + ... in column order, fused where the clone fuses, so with
+// the Release build's flags the results are those of the column-by-column
+// loop bit for bit (at -O1 GCC fuses other multiply-adds).
 EMPC_CPU_CLONES void MatVec(const double* G, Eigen::Index ld, int m, int d, const double* x,
                              double* y) {
   int i = 0;
@@ -95,7 +96,8 @@ EMPC_CPU_CLONES int FirstHit(const double* g, const double* s, int r, const char
   return -1;
 }
 
-// Pass 1 (vectors): q_i = s_i / g_i on the rows that count (+inf on the
+// Pass 1 (vectors): q_i = s_i / g_i on the rows that count (at most the
+// largest double, so a ratio that overflows still counts; +inf on the
 // others), and their minimum q0. Pass 2: the sequential scan, over the
 // rows with q_i <= T = q0 (1 + 1e-9) only. It ends at the same row as
 // over all rows when no q_i lies in (T, max(q0 (1 + 1e-8), 1e-150)]:
@@ -107,24 +109,31 @@ EMPC_CPU_CLONES int FirstHit(const double* g, const double* s, int r, const char
 EMPC_CPU_CLONES int RatioTest(const double* g, const double* s, const char* enabled,
                                const char* in_work, int m, double thr, double* q) {
   constexpr double kInf = std::numeric_limits<double>::infinity();
-  const V4 inf4 = {kInf, kInf, kInf, kInf}, thr4 = {thr, thr, thr, thr};
+  constexpr double kMax = std::numeric_limits<double>::max();
+  const V4 inf4 = {kInf, kInf, kInf, kInf}, max4 = {kMax, kMax, kMax, kMax};
+  const V4 thr4 = {thr, thr, thr, thr};
   V4 m4 = inf4;
   int i = 0;
   for (; i + 4 <= m; i += 4) {
     const V4 gi = EMPC_LD4(g + i);
     const auto counts = [&](int k) { return double(enabled[k] != 0 && in_work[k] == 0); };
     const V4 e = {counts(i), counts(i + 1), counts(i + 2), counts(i + 3)};
-    const V4 qi = ((gi > thr4) & (e != V4{})) ? EMPC_LD4(s + i) / gi : inf4;
+    V4 qi = EMPC_LD4(s + i) / gi;
+    qi = qi > max4 ? max4 : qi;  // (NaN stays NaN)
+    qi = ((gi > thr4) & (e != V4{})) ? qi : inf4;
     EMPC_ST4(q + i, qi);
     m4 = qi < m4 ? qi : m4;
   }
   double q0 = std::min(std::min(m4[0], m4[1]), std::min(m4[2], m4[3]));
   for (; i < m; ++i) {
-    q[i] = g[i] > thr && enabled[i] && !in_work[i] ? s[i] / g[i] : kInf;
+    const double qi = s[i] / g[i];
+    q[i] = g[i] > thr && enabled[i] && !in_work[i] ? (qi > kMax ? kMax : qi) : kInf;
     q0 = q[i] < q0 ? q[i] : q0;
   }
   if (!(q0 < kInf)) return -1;
-  const double cut = q0 * (1 + 1e-9), gap = std::max(q0 * (1 + 1e-8), 1e-150);
+  // (at most the largest double: +inf marks the rows that do not count)
+  const double cut = std::min(q0 * (1 + 1e-9), kMax);
+  const double gap = std::min(std::max(q0 * (1 + 1e-8), 1e-150), kMax);
   double best_s = 1.0, best_g = 0.0;  // s / g of the best row (+inf)
   int best = -1;
   bool near_cut = false;

@@ -47,7 +47,7 @@ int FirstHit(const double* g, const double* s, int r, const char* enabled, int a
 // (s_best / g_best = 1 / 0 before the first) keeps; -1 when there is
 // none. The same row as that scan, found by a vector pass over the
 // ratios s_i / g_i and the scan over the rows near their minimum only.
-// `scratch` holds at least m + 3 doubles.
+// `scratch` holds at least m doubles.
 int RatioTest(const double* g, const double* s, const char* enabled, const char* in_work, int m,
               double thr, double* scratch);
 

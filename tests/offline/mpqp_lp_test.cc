@@ -180,7 +180,7 @@ int RatioTestReference(const Eigen::VectorXd& g, const Eigen::VectorXd& s,
 
 // RatioTest picks the reference scan's row, also among ratios that agree to
 // a few ulps or lie just beyond its cut (the full scan's path), exact zeros,
-// rows at the threshold and NaN.
+// rows at the threshold, a ratio that overflows and NaN.
 TEST(MpqpKernels, RatioTestIsTheSequentialScan) {
   std::mt19937 rng(13);
   std::normal_distribution<double> n01;
@@ -212,7 +212,14 @@ TEST(MpqpKernels, RatioTestIsTheSequentialScan) {
       en[0] = 1;
       work[0] = 0;
     }
-    std::vector<double> scratch(m + 3);
+    if (trial % 83 == 0) {  // a ratio beyond the doubles, the only row that can block
+      for (int i = 0; i < m; ++i) en[i] = 0;
+      g(m - 1) = std::max(thr, 1e-300) * 2;
+      s(m - 1) = 1e300;
+      en[m - 1] = 1;
+      work[m - 1] = 0;
+    }
+    std::vector<double> scratch(m);
     const int want = RatioTestReference(g, s, en, work, thr);
     const int got = RatioTest(g.data(), s.data(), en.data(), work.data(), m, thr, scratch.data());
     ASSERT_EQ(got, want) << "trial " << trial;
