@@ -8,6 +8,22 @@ namespace empc::offline::internal {
 
 typedef long long L4 __attribute__((vector_size(32), aligned(8)));  // a V4 comparison's lanes
 
+// Rows [i, i + 4 NB) of y = G x: their sums in NB vector registers over
+// the d columns, stored once.
+template <int NB>
+__attribute__((always_inline)) inline void RowBlock(const double* G, Eigen::Index ld, int i, int d,
+                                                    const double* x, double* y) {
+  V4 a[NB];
+  for (int b = 0; b < NB; ++b) a[b] = V4{0.0, 0.0, 0.0, 0.0};
+  const double* g = G + i;
+  for (int j = 0; j < d; ++j, g += ld) {
+    const double xj = x[j];
+    const V4 xv = {xj, xj, xj, xj};
+    for (int b = 0; b < NB; ++b) a[b] += EMPC_LD4(g + 4 * b) * xv;
+  }
+  for (int b = 0; b < NB; ++b) EMPC_ST4(y + i + 4 * b, a[b]);
+}
+
 // Eight rows at a time, their sums in registers over the d columns (the
 // column-by-column update of y in memory waited on each store: 61 % of
 // this function's samples were its store). Each y_i is still 0 + g_i0 x_0
@@ -17,27 +33,8 @@ typedef long long L4 __attribute__((vector_size(32), aligned(8)));  // a V4 comp
 EMPC_CPU_CLONES void MatVec(const double* G, Eigen::Index ld, int m, int d, const double* x,
                              double* y) {
   int i = 0;
-  for (; i + 8 <= m; i += 8) {
-    V4 a0 = {0.0, 0.0, 0.0, 0.0}, a1 = a0;
-    const double* g = G + i;
-    for (int j = 0; j < d; ++j, g += ld) {
-      const double xj = x[j];
-      const V4 xv = {xj, xj, xj, xj};
-      a0 += EMPC_LD4(g) * xv;
-      a1 += EMPC_LD4(g + 4) * xv;
-    }
-    EMPC_ST4(y + i, a0);
-    EMPC_ST4(y + i + 4, a1);
-  }
-  for (; i + 4 <= m; i += 4) {
-    V4 a0 = {0.0, 0.0, 0.0, 0.0};
-    const double* g = G + i;
-    for (int j = 0; j < d; ++j, g += ld) {
-      const double xj = x[j];
-      a0 += EMPC_LD4(g) * V4{xj, xj, xj, xj};
-    }
-    EMPC_ST4(y + i, a0);
-  }
+  for (; i + 8 <= m; i += 8) RowBlock<2>(G, ld, i, d, x, y);
+  for (; i + 4 <= m; i += 4) RowBlock<1>(G, ld, i, d, x, y);
   if (i < m) {
     // The last one to three rows as lanes of one vector (zero beyond m):
     // each lane rounds as a row of the loops above (a scalar loop here
@@ -113,10 +110,10 @@ EMPC_CPU_CLONES int RatioTest(const double* g, const double* s, const char* enab
   const V4 inf4 = {kInf, kInf, kInf, kInf}, max4 = {kMax, kMax, kMax, kMax};
   const V4 thr4 = {thr, thr, thr, thr};
   V4 m4 = inf4;
+  const auto counts = [&](int k) { return double(enabled[k] != 0 && in_work[k] == 0); };
   int i = 0;
   for (; i + 4 <= m; i += 4) {
     const V4 gi = EMPC_LD4(g + i);
-    const auto counts = [&](int k) { return double(enabled[k] != 0 && in_work[k] == 0); };
     const V4 e = {counts(i), counts(i + 1), counts(i + 2), counts(i + 3)};
     V4 qi = EMPC_LD4(s + i) / gi;
     qi = qi > max4 ? max4 : qi;  // (NaN stays NaN)

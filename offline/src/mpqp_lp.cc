@@ -157,7 +157,7 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
     p_.resize(d);
   }
   if (gp_.size() < std::max(m, d)) gp_.resize(std::max(m, d) + 16);
-  if (ratio_.size() < m + 3) ratio_.resize(m + 16);
+  if (ratio_.size() < m) ratio_.resize(m + 16);
   work_.clear();
   in_work_.assign(m, 0);
   k_ = 0;
