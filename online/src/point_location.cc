@@ -11,6 +11,13 @@
 
 #include "empc/online/vector4.h"
 
+// The float kernels' mask reads in AVX (EMPC_LANE_VERSIONS below) where
+// EMPC_CPU_CLONES builds clones: GCC on x86-64 ELF.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
+#define EMPC_LANE_AVX 1
+#include <immintrin.h>
+#endif
+
 namespace empc::online {
 namespace {
 
@@ -187,6 +194,32 @@ inline unsigned LaneBits(const I8& m) noexcept {
   return bits;
 }
 
+// The three mask reads as a policy of the float kernels (templates on it),
+// which EMPC_LANE_VERSIONS builds twice: GCC compiles the generic reads to
+// lane extracts and ORs even for x86-64-v3, where one vptest / vmovmskps
+// does it (the worst lookups of the 1e5-region table 5 % faster).
+struct GenericLanes {
+  static bool Any(const I8& m) noexcept { return AnyLane(m); }
+  static bool All(const I8& m) noexcept { return AllLanes(m); }
+  static unsigned Bits(const I8& m) noexcept { return LaneBits(m); }
+};
+#ifdef EMPC_LANE_AVX
+// (Not always_inline: the kernel templates have no target, so these are
+// inlined only once a kernel is, into its x86-64-v3 version.)
+struct AvxLanes {
+  __attribute__((target("arch=x86-64-v3"))) static inline bool Any(const I8& m) noexcept {
+    const __m256i v = reinterpret_cast<__m256i>(m);
+    return !_mm256_testz_si256(v, v);
+  }
+  __attribute__((target("arch=x86-64-v3"))) static inline bool All(const I8& m) noexcept {
+    return _mm256_movemask_ps(reinterpret_cast<__m256>(m)) == 0xff;
+  }
+  __attribute__((target("arch=x86-64-v3"))) static inline unsigned Bits(const I8& m) noexcept {
+    return static_cast<unsigned>(_mm256_movemask_ps(reinterpret_cast<__m256>(m)));
+  }
+};
+#endif
+
 // Float test of blocks [from, count) of a region: 1 when every lane holds
 // for sure, 0 at the first block with a lane that fails for sure, 2 at the
 // first block with undecided lanes (none failing): *undecided = their bits.
@@ -200,35 +233,54 @@ inline unsigned LaneBits(const I8& m) noexcept {
 // points). P = 0: p as passed. The dispatch reads the calling kernel's
 // own p; Dim<P>(p) is the p a kernel body uses.
 #define EMPC_P10_DISPATCH(fn, ...) (p == 10 ? fn<10>(__VA_ARGS__) : fn<0>(__VA_ARGS__))
+#define EMPC_P10_DISPATCH_L(fn, L, ...) \
+  (p == 10 ? fn<10, L>(__VA_ARGS__) : fn<0, L>(__VA_ARGS__))
+// A float kernel `name` from its template `name##T<P, Lanes>`: with GCC on
+// x86-64 (as EMPC_CPU_CLONES), a baseline and an x86-64-v3 version of the
+// same function, the CPU's picked at load time; elsewhere the generic one.
+#ifdef EMPC_LANE_AVX
+#define EMPC_LANE_VERSIONS(ret, name, params, ...)                                 \
+  __attribute__((target("default"))) ret name params noexcept {                    \
+    return EMPC_P10_DISPATCH_L(name##T, GenericLanes, __VA_ARGS__);                \
+  }                                                                                \
+  __attribute__((target("arch=x86-64-v3"))) ret name params noexcept {             \
+    return EMPC_P10_DISPATCH_L(name##T, AvxLanes, __VA_ARGS__);                    \
+  }
+#else
+#define EMPC_LANE_VERSIONS(ret, name, params, ...)                                 \
+  ret name params noexcept { return EMPC_P10_DISPATCH_L(name##T, GenericLanes, __VA_ARGS__); }
+#endif
 template <int P>
 constexpr int Dim(int p_dyn) { return P > 0 ? P : p_dyn; }
 
-template <int P>
+template <int P, class Lanes>
 __attribute__((always_inline)) inline int TestBlocksFT(const float* blk, int from, int count,
                                                        int p_dyn, const float* th, int* at,
                                                        unsigned* undecided) noexcept {
   const int p = Dim<P>(p_dyn), stride = FStride(p);
   // The first block alone (a wrong candidate usually fails there), then
   // groups of up to four with one test of the lanes not held for sure; a
-  // group with such a lane is gone through again block by block.
+  // group with such a lane is gone through again block by block, from its
+  // kept sums (recomputing them made a wrong candidate that fails past its
+  // first block, the worst misses' usual case, cost twice its blocks).
   for (int b = from; b < count;) {
     const int e = b == from ? b + 1 : std::min(count, b + 4);
     const float* blk0 = blk + static_cast<std::size_t>(b) * stride;
     I8 unsure = I8{};
-    for (const float* q = blk0; q < blk + static_cast<std::size_t>(e) * stride; q += stride) {
-      F8 d;
-      EMPC_FBLOCK_DOT(q, p, th, d);
-      unsure |= ~(d <= EMPC_LD8(q + kFLanes * p));
+    F8 d[4];
+    for (int k = 0; k < e - b; ++k) {
+      const float* q = blk0 + static_cast<std::size_t>(k) * stride;
+      EMPC_FBLOCK_DOT(q, p, th, d[k]);
+      unsure |= ~(d[k] <= EMPC_LD8(q + kFLanes * p));
     }
-    if (AnyLane(unsure)) {
-      for (int q = b; q < e; ++q, blk0 += stride) {
-        F8 d;
-        EMPC_FBLOCK_DOT(blk0, p, th, d);
-        const I8 held = d <= EMPC_LD8(blk0 + kFLanes * p);
-        if (AllLanes(held)) continue;
-        *at = q;
-        if (AnyLane(d > EMPC_LD8(blk0 + kFLanes * (p + 1)))) return 0;
-        *undecided = ~LaneBits(held) & 0xffu;
+    if (Lanes::Any(unsure)) {
+      for (int k = 0; k < e - b; ++k) {
+        const float* q = blk0 + static_cast<std::size_t>(k) * stride;
+        const I8 held = d[k] <= EMPC_LD8(q + kFLanes * p);
+        if (Lanes::All(held)) continue;
+        *at = b + k;
+        if (Lanes::Any(d[k] > EMPC_LD8(q + kFLanes * (p + 1)))) return 0;
+        *undecided = ~Lanes::Bits(held) & 0xffu;
         return 2;
       }
     }
@@ -237,10 +289,9 @@ __attribute__((always_inline)) inline int TestBlocksFT(const float* blk, int fro
   *at = count;
   return 1;
 }
-EMPC_CPU_CLONES int TestBlocksF(const float* blk, int from, int count, int p, const float* th,
-                                int* at, unsigned* undecided) noexcept {
-  return EMPC_P10_DISPATCH(TestBlocksFT, blk, from, count, p, th, at, undecided);
-}
+EMPC_LANE_VERSIONS(int, TestBlocksF, (const float* blk, int from, int count, int p, const float* th,
+                                int* at, unsigned* undecided),
+                   blk, from, count, p, th, at, undecided)
 
 // The interior ball's radius in float (ContainsWithBall with the filter):
 // as TestBlocksF, block by block, and for every lane held for sure (d <=
@@ -249,7 +300,7 @@ EMPC_CPU_CLONES int TestBlocksF(const float* blk, int from, int count, int p, co
 // q). Sound because |d - a'theta| <= E_f and alpha <= b + tol - e_d - E_f
 // (FilterRow): a'theta' <= d + E_f + |W a| |W^-1 (theta' - theta)| stays
 // below b + tol - e_d, so the double test holds at theta'.
-template <int P>
+template <int P, class Lanes>
 __attribute__((always_inline)) inline int BallBlocksFT(const float* blk, const float* inv, int from,
                                                        int count, int p_dyn, const float* th,
                                                        float* rho, int* at,
@@ -267,9 +318,9 @@ __attribute__((always_inline)) inline int BallBlocksFT(const float* blk, const f
     const I8 held = d <= alpha;
     const F8 r = (alpha - d) * EMPC_LD8(inv + static_cast<std::size_t>(b) * kFLanes);
     acc = (held & (r < acc)) ? r : acc;
-    if (AllLanes(held)) continue;
-    if (AnyLane(d > EMPC_LD8(q + kFLanes * (p + 1)))) return 0;
-    *undecided = ~LaneBits(held) & 0xffu;
+    if (Lanes::All(held)) continue;
+    if (Lanes::Any(d > EMPC_LD8(q + kFLanes * (p + 1)))) return 0;
+    *undecided = ~Lanes::Bits(held) & 0xffu;
     status = 2;
     break;
   }
@@ -277,22 +328,26 @@ __attribute__((always_inline)) inline int BallBlocksFT(const float* blk, const f
   for (int l = 0; l < kFLanes; ++l) *rho = acc[l] < *rho ? acc[l] : *rho;
   return status;
 }
-EMPC_CPU_CLONES int BallBlocksF(const float* blk, const float* inv, int from, int count, int p,
-                                const float* th, float* rho, int* at, unsigned* undecided) noexcept {
-  return EMPC_P10_DISPATCH(BallBlocksFT, blk, inv, from, count, p, th, rho, at, undecided);
-}
+EMPC_LANE_VERSIONS(int, BallBlocksF, (const float* blk, const float* inv, int from, int count, int p,
+                                const float* th, float* rho, int* at, unsigned* undecided),
+                   blk, inv, from, count, p, th, rho, at, undecided)
 
 // Candidates [from, to) (from a multiple of eight) that no screen row of
 // theirs fails for sure, in order, into out; returns how many. Each group of
 // eight candidates has `depth` screen blocks in a row (group stride:
 // depth blocks), the first `use` of which are read, the next only while a
 // lane still passes; *blocks counts the blocks read.
-template <int P>
+template <int P, class Lanes>
 __attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, int from, int to,
                                                           int p_dyn, int depth, int use,
                                                           const float* th, int* out,
                                                           int* blocks) noexcept {
   const int p = Dim<P>(p_dyn), stride = FStride(p);
+  // theta in a local copy: the stores to out and *blocks cannot alias it,
+  // so its broadcasts stay in registers across the groups (with th itself
+  // GCC reloaded all p of them per group).
+  float thl[P > 0 ? P : RegionLocator::kMaxFilterDim];
+  for (int i = 0; i < p; ++i) thl[i] = th[i];
   int n = 0;
   const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
   for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
@@ -300,23 +355,22 @@ __attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, i
     const float* blk = grp;
     for (int q = 0; q < use; ++q, blk += stride) {
       F8 d;
-      EMPC_FBLOCK_DOT(blk, p, th, d);
+      EMPC_FBLOCK_DOT(blk, p, thl, d);
       ++*blocks;
       m &= d <= EMPC_LD8(blk + kFLanes * (p + 1));
-      if (!AnyLane(m)) break;
+      if (!Lanes::Any(m)) break;
     }
-    if (!AnyLane(m)) continue;
-    for (unsigned pass = LaneBits(m); pass; pass &= pass - 1) {
+    if (!Lanes::Any(m)) continue;
+    for (unsigned pass = Lanes::Bits(m); pass; pass &= pass - 1) {
       const int c = c0 + __builtin_ctz(pass);
       if (c < to) out[n++] = c;
     }
   }
   return n;
 }
-EMPC_CPU_CLONES int ScreenPassingF(const float* screen, int from, int to, int p, int depth,
-                                   int use, const float* th, int* out, int* blocks) noexcept {
-  return EMPC_P10_DISPATCH(ScreenPassingFT, screen, from, to, p, depth, use, th, out, blocks);
-}
+EMPC_LANE_VERSIONS(int, ScreenPassingF, (const float* screen, int from, int to, int p, int depth,
+                                   int use, const float* th, int* out, int* blocks),
+                   screen, from, to, p, depth, use, th, out, blocks)
 
 
 // Nearest's bounds on a row's double value v from its float sum d~ (theta
@@ -384,7 +438,7 @@ EMPC_CPU_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, 
 // returns it: with thr = FloatAtLeast(bound - tol) some row's v, so the
 // region's largest, reaches bound); padding lanes give -inf. *blocks:
 // blocks read.
-template <int P>
+template <int P, class Lanes>
 __attribute__((always_inline)) inline float MaxLowerFT(const float* blk, int count, int p_dyn,
                                                        const float* th, float thr,
                                                        int* blocks) noexcept {
@@ -396,30 +450,28 @@ __attribute__((always_inline)) inline float MaxLowerFT(const float* blk, int cou
     LowerBoundF(blk, p, th, &lo);
     acc = lo > acc ? lo : acc;
     ++*blocks;
-    if (AnyLane(acc >= F8{thr, thr, thr, thr, thr, thr, thr, thr})) break;
+    if (Lanes::Any(acc >= F8{thr, thr, thr, thr, thr, thr, thr, thr})) break;
   }
   float best = ninf;
   for (int l = 0; l < kFLanes; ++l) best = acc[l] > best ? acc[l] : best;
   return best;
 }
-EMPC_CPU_CLONES float MaxLowerF(const float* blk, int count, int p, const float* th, float thr,
-                                int* blocks) noexcept {
-  return EMPC_P10_DISPATCH(MaxLowerFT, blk, count, p, th, thr, blocks);
-}
+EMPC_LANE_VERSIONS(float, MaxLowerF, (const float* blk, int count, int p, const float* th, float thr,
+                                int* blocks),
+                   blk, count, p, th, thr, blocks)
 
 // Pass 2: the lanes of block blk whose UpperBoundF reaches lim (as bits):
 // the rows that may attain the maximum.
-template <int P>
+template <int P, class Lanes>
 __attribute__((always_inline)) inline unsigned UpperReachesFT(const float* blk, int p_dyn,
                                                               const float* th, float lim) noexcept {
   const int p = Dim<P>(p_dyn);
   F8 hi;
   UpperBoundF(blk, p, th, &hi);
-  return LaneBits(hi >= F8{lim, lim, lim, lim, lim, lim, lim, lim});
+  return Lanes::Bits(hi >= F8{lim, lim, lim, lim, lim, lim, lim, lim});
 }
-EMPC_CPU_CLONES unsigned UpperReachesF(const float* blk, int p, const float* th, float lim) noexcept {
-  return EMPC_P10_DISPATCH(UpperReachesFT, blk, p, th, lim);
-}
+EMPC_LANE_VERSIONS(unsigned, UpperReachesF, (const float* blk, int p, const float* th, float lim),
+                   blk, p, th, lim)
 
 
 // tree_normal_i' theta as the tree defines it (regions/table.h): four
