@@ -958,8 +958,12 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
     }
   }
   // Screens: per group of eight candidates, screen_depth_ blocks: block q
-  // holds each candidate's lead row q (a padding lane where it has fewer;
-  // without lead rows, one block of the regions' first rows).
+  // holds each candidate's lead row q; a candidate with fewer lead rows
+  // (or a table without them) fills its lanes with its region's first
+  // stored rows that are not lead rows, padding only when the region has
+  // no more. (Before, such lanes were padding, which passes: the slowest
+  // misses of the default paper-case3 table, over 20 000 random points,
+  // gave 129-195 candidates their full test; now 40-53.)
   const std::int32_t F = t.num_leaves();
   screen_depth_ = 1;
   if (!t.lead_begin.empty())
@@ -976,13 +980,20 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
       const std::int32_t k = c - t.leaf_begin[f], r = t.leaf_region[c];
       float* grp = &fscreens_[(static_cast<std::size_t>(fscreen_begin_[f]) + k / kFLanes) * screen_depth_ * fstride_];
       const int lane = k % kFLanes;
-      const std::int32_t leads = t.lead_begin.empty() ? 0 : t.lead_begin[c + 1] - t.lead_begin[c];
+      const std::int32_t* lead = t.lead_begin.empty() ? nullptr : &t.lead_halfspace[0] + t.lead_begin[c];
+      const std::int32_t leads = lead ? t.lead_begin[c + 1] - t.lead_begin[c] : 0;
+      std::int32_t next = t.region_begin[r];  // the region's next stored row to consider
       for (int q = 0; q < screen_depth_; ++q) {
         float* blk = grp + static_cast<std::size_t>(q) * fstride_;
         if (q < leads) {
-          FilterRow(t, t.lead_halfspace[t.lead_begin[c] + q], blk, lane);  // a row of r: magnitudes passed above
-        } else if (q == 0 && t.region_begin[r + 1] > t.region_begin[r]) {
-          FilterRow(t, t.region_halfspace[t.region_begin[r]], blk, lane);
+          FilterRow(t, lead[q], blk, lane);  // a row of r: magnitudes passed above
+          continue;
+        }
+        while (next < t.region_begin[r + 1] &&
+               std::find(lead, lead + leads, t.region_halfspace[next]) != lead + leads)
+          ++next;
+        if (next < t.region_begin[r + 1]) {
+          FilterRow(t, t.region_halfspace[next++], blk, lane);
         } else {
           pad(blk, lane);
         }
