@@ -980,8 +980,8 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
       const std::int32_t k = c - t.leaf_begin[f], r = t.leaf_region[c];
       float* grp = &fscreens_[(static_cast<std::size_t>(fscreen_begin_[f]) + k / kFLanes) * screen_depth_ * fstride_];
       const int lane = k % kFLanes;
-      const std::int32_t* lead = t.lead_begin.empty() ? nullptr : &t.lead_halfspace[0] + t.lead_begin[c];
-      const std::int32_t leads = lead ? t.lead_begin[c + 1] - t.lead_begin[c] : 0;
+      const std::int32_t leads = t.lead_begin.empty() ? 0 : t.lead_begin[c + 1] - t.lead_begin[c];
+      const std::int32_t* lead = leads > 0 ? &t.lead_halfspace[t.lead_begin[c]] : nullptr;
       std::int32_t next = t.region_begin[r];  // the region's next stored row to consider
       for (int q = 0; q < screen_depth_; ++q) {
         float* blk = grp + static_cast<std::size_t>(q) * fstride_;

@@ -263,6 +263,46 @@ TEST(TableIo, GoldenVersion2FileStillLoads) {
   ExpectLocatorMatchesReference(t, 4);
 }
 
+// The locator's screens fill the lanes of entries with fewer lead rows
+// than the table's deepest with their region's other rows (SetupFilter).
+// Valid tables with every count of lead rows locate as the reference:
+// none at all but offsets present (every entry empty; a fuzzed file found
+// the empty row array mis-indexed there), and entry c given its region's
+// last (c mod 5) rows (at most kMaxLeadRows), last first, so entries of 0
+// to 4 lead rows sit side by side and the filled lanes must skip them.
+TEST(TableIo, LocatorScreensMatchReferenceForEveryLeadRowCount) {
+  // A 4 x 4 x 4 grid (one cell missing) under a tree of depth 1: two
+  // leaves of many candidates, so lookups go through several groups of
+  // screens.
+  const auto part = empc::testing::MakeGridPartition(3, 4, 2, 4, {5}, 11);
+  Table good = empc::testing::MakeTableSkeleton(3, 2);
+  offline::TableBuildOptions o;
+  o.max_depth = 1;
+  offline::FillTable(part.regions, {}, false, o, good);
+  ASSERT_EQ(good.num_leaves(), 2);
+  ASSERT_GT(good.leaf_begin[1] - good.leaf_begin[0], 16);
+  ASSERT_GT(good.leaf_begin[2] - good.leaf_begin[1], 16);
+  Table t = good;
+  t.lead_begin.assign(good.leaf_region.size() + 1, 0);
+  t.lead_halfspace.clear();
+  ASSERT_EQ(t.Validate(), "");
+  ExpectLocatorMatchesReference(t, 5);
+  t.lead_halfspace.clear();
+  std::vector<int> count(kMaxLeadRows + 1, 0);
+  for (std::size_t c = 0; c < good.leaf_region.size(); ++c) {
+    const std::int32_t r = good.leaf_region[c];
+    const std::int32_t rows = good.region_begin[r + 1] - good.region_begin[r];
+    const std::int32_t n = std::min<std::int32_t>({static_cast<std::int32_t>(c % 5), rows, kMaxLeadRows});
+    t.lead_begin[c] = static_cast<std::int32_t>(t.lead_halfspace.size());
+    for (std::int32_t q = 0; q < n; ++q) t.lead_halfspace.push_back(good.region_halfspace[good.region_begin[r + 1] - 1 - q]);
+    ++count[n];
+  }
+  t.lead_begin.back() = static_cast<std::int32_t>(t.lead_halfspace.size());
+  ASSERT_EQ(t.Validate(), "");
+  for (int n = 0; n <= kMaxLeadRows; ++n) EXPECT_GT(count[n], 0) << n << " lead rows";
+  ExpectLocatorMatchesReference(t, 6);
+}
+
 // Lead rows only save work, but a wrong one would reject a point of its
 // region: a loader must refuse a lead row that is not a row of its region,
 // more than kMaxLeadRows of them, or broken offsets.
