@@ -177,8 +177,8 @@ typedef float F4 __attribute__((vector_size(16), aligned(4)));
 typedef int I8 __attribute__((vector_size(32), aligned(4)));
 typedef long long L4 __attribute__((vector_size(32), aligned(4)));
 // Whether any / every lane of a comparison mask (lanes 0 or -1) is set: an
-// OR / AND over its four 64-bit quarters (a movemask where the target has
-// one, no per-lane branches).
+// OR / AND over its four 64-bit quarters, no per-lane branches (GCC makes
+// lane extracts of it even for AVX2: see the lane policies below).
 inline bool AnyLane(const I8& m) noexcept {
   const L4 q = reinterpret_cast<L4>(m);
   return (q[0] | q[1] | q[2] | q[3]) != 0;
