@@ -176,32 +176,27 @@ typedef float F4 __attribute__((vector_size(16), aligned(4)));
 
 typedef int I8 __attribute__((vector_size(32), aligned(4)));
 typedef long long L4 __attribute__((vector_size(32), aligned(4)));
-// Whether any / every lane of a comparison mask (lanes 0 or -1) is set: an
-// OR / AND over its four 64-bit quarters, no per-lane branches (GCC makes
-// lane extracts of it even for AVX2: see the lane policies below).
-inline bool AnyLane(const I8& m) noexcept {
-  const L4 q = reinterpret_cast<L4>(m);
-  return (q[0] | q[1] | q[2] | q[3]) != 0;
-}
-inline bool AllLanes(const I8& m) noexcept {
-  const L4 q = reinterpret_cast<L4>(m);
-  return (q[0] & q[1] & q[2] & q[3]) == -1;
-}
-// The set lanes of a mask as bits (the rare paths).
-inline unsigned LaneBits(const I8& m) noexcept {
-  unsigned bits = 0;
-  for (int l = 0; l < kFLanes; ++l) bits |= static_cast<unsigned>(m[l] != 0) << l;
-  return bits;
-}
-
-// The three mask reads as a policy of the float kernels (templates on it),
-// which EMPC_LANE_VERSIONS builds twice: GCC compiles the generic reads to
-// lane extracts and ORs even for x86-64-v3, where one vptest / vmovmskps
-// does it (the worst lookups of the 1e5-region table 5 % faster).
+// The float kernels' three reads of a comparison mask (lanes 0 or -1),
+// as a policy of their templates, which EMPC_LANE_VERSIONS builds twice.
+// Generic: whether any / every lane is set as an OR / AND over the four
+// 64-bit quarters (no per-lane branches), the set lanes as bits. GCC
+// compiles these to lane extracts and scalar ORs even for x86-64-v3, where
+// one vptest / vmovmskps does it (AvxLanes; the worst lookups of the
+// 1e5-region table 5 % faster).
 struct GenericLanes {
-  static bool Any(const I8& m) noexcept { return AnyLane(m); }
-  static bool All(const I8& m) noexcept { return AllLanes(m); }
-  static unsigned Bits(const I8& m) noexcept { return LaneBits(m); }
+  static bool Any(const I8& m) noexcept {
+    const L4 q = reinterpret_cast<L4>(m);
+    return (q[0] | q[1] | q[2] | q[3]) != 0;
+  }
+  static bool All(const I8& m) noexcept {
+    const L4 q = reinterpret_cast<L4>(m);
+    return (q[0] & q[1] & q[2] & q[3]) == -1;
+  }
+  static unsigned Bits(const I8& m) noexcept {
+    unsigned bits = 0;
+    for (int l = 0; l < kFLanes; ++l) bits |= static_cast<unsigned>(m[l] != 0) << l;
+    return bits;
+  }
 };
 #ifdef EMPC_LANE_AVX
 // (Not always_inline: the kernel templates have no target, so these are
@@ -232,8 +227,7 @@ struct AvxLanes {
 // paper-case1 took 66-73 ns instead of 106-114 ns (throughput, 2 000
 // points). P = 0: p as passed. The dispatch reads the calling kernel's
 // own p; Dim<P>(p) is the p a kernel body uses.
-#define EMPC_P10_DISPATCH(fn, ...) (p == 10 ? fn<10>(__VA_ARGS__) : fn<0>(__VA_ARGS__))
-#define EMPC_P10_DISPATCH_L(fn, L, ...) \
+#define EMPC_P10_DISPATCH(fn, L, ...) \
   (p == 10 ? fn<10, L>(__VA_ARGS__) : fn<0, L>(__VA_ARGS__))
 // A float kernel `name` from its template `name##T<P, Lanes>`: with GCC on
 // x86-64 (as EMPC_CPU_CLONES), a baseline and an x86-64-v3 version of the
@@ -241,14 +235,14 @@ struct AvxLanes {
 #ifdef EMPC_LANE_AVX
 #define EMPC_LANE_VERSIONS(ret, name, params, ...)                                 \
   __attribute__((target("default"))) ret name params noexcept {                    \
-    return EMPC_P10_DISPATCH_L(name##T, GenericLanes, __VA_ARGS__);                \
+    return EMPC_P10_DISPATCH(name##T, GenericLanes, __VA_ARGS__);                  \
   }                                                                                \
   __attribute__((target("arch=x86-64-v3"))) ret name params noexcept {             \
-    return EMPC_P10_DISPATCH_L(name##T, AvxLanes, __VA_ARGS__);                    \
+    return EMPC_P10_DISPATCH(name##T, AvxLanes, __VA_ARGS__);                      \
   }
 #else
 #define EMPC_LANE_VERSIONS(ret, name, params, ...)                                 \
-  ret name params noexcept { return EMPC_P10_DISPATCH_L(name##T, GenericLanes, __VA_ARGS__); }
+  ret name params noexcept { return EMPC_P10_DISPATCH(name##T, GenericLanes, __VA_ARGS__); }
 #endif
 template <int P>
 constexpr int Dim(int p_dyn) { return P > 0 ? P : p_dyn; }
@@ -416,7 +410,7 @@ inline float FloatAtLeast(double x) noexcept {
 // out[c - from] (all eight lanes of a group are written: out has room up to
 // the next multiple of eight, lanes past `to` unread). A region without
 // rows: -inf (a padding lane).
-template <int P>
+template <int P, class Lanes>
 __attribute__((always_inline)) inline void ScreenLowerFT(const float* screen, int from, int to,
                                                          int p_dyn, int depth, const float* th,
                                                          float* out) noexcept {
@@ -428,10 +422,9 @@ __attribute__((always_inline)) inline void ScreenLowerFT(const float* screen, in
     std::memcpy(out + (c0 - from), &lo, sizeof lo);
   }
 }
-EMPC_CPU_CLONES void ScreenLowerF(const float* screen, int from, int to, int p, int depth,
-                                  const float* th, float* out) noexcept {
-  EMPC_P10_DISPATCH(ScreenLowerFT, screen, from, to, p, depth, th, out);
-}
+EMPC_LANE_VERSIONS(void, ScreenLowerF, (const float* screen, int from, int to, int p, int depth,
+                                          const float* th, float* out),
+                   screen, from, to, p, depth, th, out)
 
 // Nearest's maximum over a region's float blocks [0, count), pass 1: the
 // largest LowerBoundF over the rows, stopping once it reaches thr (then
