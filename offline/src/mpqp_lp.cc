@@ -135,6 +135,65 @@ EMPC_CPU_CLONES void ActiveSetLp::RemoveRow(int pos) {
   work_.erase(work_.begin() + pos);
 }
 
+// B = Aw^-1 by Gauss-Jordan on [Aw I] (Aw's row t: G's row work_[t]),
+// with partial pivoting; B's column t then belongs to work_[t].
+EMPC_CPU_CLONES bool ActiveSetLp::FormInverse(const Eigen::Ref<const Eigen::MatrixXd>& G) {
+  const int d = static_cast<int>(G.cols());
+  if (k_ != d) return false;
+  aug_.resize(d, 2 * d);
+  for (int t = 0; t < d; ++t) aug_.row(t).head(d) = G.row(work_[t]);
+  aug_.rightCols(d).setIdentity();
+  for (int j = 0; j < d; ++j) {
+    int piv = j;
+    for (int i = j + 1; i < d; ++i)
+      if (std::abs(aug_(i, j)) > std::abs(aug_(piv, j))) piv = i;
+    if (!(std::abs(aug_(piv, j)) > 1e-13)) return false;
+    if (piv != j) aug_.row(piv).swap(aug_.row(j));
+    const double inv = 1.0 / aug_(j, j);
+    aug_.row(j).tail(2 * d - j) *= inv;
+    for (int i = 0; i < d; ++i) {
+      if (i == j) continue;
+      const double f = aug_(i, j);
+      if (f != 0.0) aug_.row(i).tail(2 * d - j) -= f * aug_.row(j).tail(2 * d - j);
+    }
+  }
+  B_ = aug_.rightCols(d);
+  return true;
+}
+
+// Row q replaces the working row at position t: with alpha = g_q'B, the
+// new inverse has column t / alpha_t for q and columns s - alpha_s times
+// that for the others (Sherman-Morrison for Aw + e_t (g_q - g_t)'). The
+// columns after t move one to the left and q's comes last, the order
+// RemoveRow and AddRow leave.
+EMPC_CPU_CLONES bool ActiveSetLp::Pivot(const Eigen::Ref<const Eigen::MatrixXd>& G, int t, int q) {
+  const int d = static_cast<int>(G.cols());
+  double* B = B_.data();
+  double* g = v_.data();  // g_q, contiguous
+  for (int i = 0; i < d; ++i) g[i] = G(q, i);
+  double* alpha = cu_.data();
+  for (int s = 0; s < d; ++s) alpha[s] = Dot(g, B + static_cast<Eigen::Index>(s) * d, d);
+  const double at = alpha[t];
+  if (!(std::abs(at) > 1e-12)) return false;  // (the ratio test keeps |at| > 1e-7 |B e_t|)
+  double* z = uc_.data();  // q's new column
+  const double* bt = B + static_cast<Eigen::Index>(t) * d;
+  for (int i = 0; i < d; ++i) z[i] = bt[i] / at;
+  for (int s = 0; s < d; ++s) {
+    if (s == t) continue;
+    double* bs = B + static_cast<Eigen::Index>(s) * d;
+    const double a = alpha[s];
+    for (int i = 0; i < d; ++i) bs[i] -= a * z[i];
+  }
+  std::copy(B + static_cast<Eigen::Index>(t + 1) * d, B + static_cast<Eigen::Index>(d) * d,
+            B + static_cast<Eigen::Index>(t) * d);
+  std::copy(z, z + d, B + static_cast<Eigen::Index>(d - 1) * d);
+  in_work_[work_[t]] = 0;
+  work_.erase(work_.begin() + t);
+  work_.push_back(q);
+  in_work_[q] = 1;
+  return true;
+}
+
 EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
                                         const Eigen::Ref<const Eigen::VectorXd>& h,
                                const std::vector<char>& enabled, const Eigen::VectorXd& c,
@@ -165,18 +224,23 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
   MatVec(G.data(), G.outerStride(), m, d, x.data(), slack_.data());
   slack_.head(m) = h - slack_.head(m);
   for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
+  // At a vertex (k_ = d) the LP runs on B = Aw^-1 (`vertex`), below.
+  bool vertex = false;
   if (start) {
-    // The vertex's factor, when its rows are enabled rows tight at x (else
-    // the LP starts at x with no working row).
-    bool ok = start->U.rows() == d && start->U.cols() == d + 1 && start->R.rows() == d &&
-              start->R.cols() == d && static_cast<int>(start->rows.size()) <= d;
+    // The vertex's rows, when they are d enabled rows tight at x (else the
+    // LP starts at x with no working row). B is formed afresh from them.
+    bool ok = static_cast<int>(start->rows.size()) == d;
     for (int r : start->rows) ok = ok && r >= 0 && r < m && enabled[r] && slack_(r) <= 1e-9;
     if (ok) {
       work_ = start->rows;
       for (int r : work_) in_work_[r] = 1;
-      k_ = static_cast<int>(work_.size());
-      U_ = start->U;
-      R_ = start->R;
+      k_ = d;
+      vertex = FormInverse(G);
+      if (!vertex) {
+        for (int r : work_) in_work_[r] = 0;
+        work_.clear();
+        k_ = 0;
+      }
     }
   }
   const double cnorm = c.norm();
@@ -186,6 +250,50 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
   while (iterations_ < max_iterations) {
     ++iterations_;
     if (c.dot(x) >= stop_value) return ActiveSetLpStatus::kReached;
+    if (vertex) {
+      // mu = B'c: c = Aw'mu. Drop the most negative (Bland's smallest row
+      // after repeated zero steps), as below.
+      double* mu = mu_.data();
+      for (int t = 0; t < d; ++t) mu[t] = Dot(B_.data() + static_cast<Eigen::Index>(t) * d, c.data(), d);
+      int drop = -1;
+      double most = -1e-12 * (1.0 + cnorm);
+      for (int t = 0; t < d; ++t) {
+        if (mu[t] < most) {
+          if (zero_steps > d + 2) {
+            if (drop < 0 || work_[t] < work_[drop]) drop = t;
+          } else {
+            most = mu[t];
+            drop = t;
+          }
+        }
+      }
+      if (drop < 0) return ActiveSetLpStatus::kOptimal;
+      // Along p = -B e_drop the other working rows stay tight and c'p =
+      // -mu_drop > 0 (the edge the projection below would give, scaled).
+      p_ = -B_.col(drop);
+      in_work_[work_[drop]] = 0;  // (its rate g'p = -1: it cannot block)
+      auto gpv = gp_.head(m);
+      MatVec(G.data(), G.outerStride(), m, d, p_.data(), gpv.data());
+      const int best = RatioTest(gpv.data(), slack_.data(), enabled.data(), in_work_.data(), m,
+                                 1e-7 * p_.norm(), ratio_.data());
+      in_work_[work_[drop]] = 1;
+      if (best < 0) {
+        const double cp = c.dot(p_);
+        if (std::isfinite(stop_value) && cp > 0) {
+          x.noalias() += ((stop_value - c.dot(x)) / cp + 1e-12) * p_;
+          return ActiveSetLpStatus::kReached;
+        }
+        return ActiveSetLpStatus::kUnbounded;
+      }
+      const double best_t = slack_(best) / gpv(best);
+      x.noalias() += best_t * p_;
+      slack_.head(m).noalias() -= best_t * gpv;
+      for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
+      slack_(best) = 0.0;
+      zero_steps = best_t <= 1e-14 ? zero_steps + 1 : 0;
+      if (!Pivot(G, drop, best)) return ActiveSetLpStatus::kIterationLimit;  // numerically dependent
+      continue;
+    }
     // p = c - Aw' mu = (I - U U') c,  R mu = U' c (cu_ = U'c). A row added
     // updates both by its new column of U; a removal recomputes them.
     if (!p_current) {
@@ -253,6 +361,10 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
     slack_(best) = 0.0;
     zero_steps = best_t <= 1e-14 ? zero_steps + 1 : 0;
     if (!AddRow(G, best)) return ActiveSetLpStatus::kIterationLimit;  // numerically dependent
+    if (k_ == d && FormInverse(G)) {  // a vertex: on with B (else with U R, as before)
+      vertex = true;
+      continue;
+    }
     cu_(k_ - 1) = Dot(U_.col(k_ - 1).data(), c.data(), d);
     p_.noalias() -= cu_(k_ - 1) * U_.col(k_ - 1);
     Reorthogonalise(cnorm);
@@ -268,8 +380,7 @@ void VertexCache::Add(const ActiveSetLp& lp, const Eigen::VectorXd& x) {
   // copies reuse its storage: no allocation once the slots have their sizes.
   std::rotate(v_.begin(), v_.begin() + (n_ - 1), v_.begin() + n_);
   v_[0].x = x;
-  v_[0].U = lp.U_;
-  v_[0].R = lp.R_;
+  v_[0].B = lp.B_;
   v_[0].rows = lp.work_;
 }
 
@@ -286,16 +397,12 @@ const VertexCache::Vertex* VertexCache::Best(const Eigen::VectorXd& c, double* v
   return best;
 }
 
-// R mu = U'c from the last row up, each u_i'c computed only when needed,
-// abandoned at the first negative multiplier.
+// mu = B'c a multiplier at a time, abandoned at the first negative one.
 EMPC_CPU_CLONES bool VertexCache::InCone(const Vertex& v, const Eigen::VectorXd& c, double tol) {
   const int d = static_cast<int>(c.size());
-  mu_.resize(d);
-  for (int i = d - 1; i >= 0; --i) {
-    double s = Dot(v.U.col(i).data(), c.data(), d);
-    for (int k = i + 1; k < d; ++k) s -= v.R(i, k) * mu_(k);
-    mu_(i) = s / v.R(i, i);
-    if (!(mu_(i) >= tol)) return false;
+  for (int t = d - 1; t >= 0; --t) {
+    const double mu = Dot(v.B.data() + static_cast<Eigen::Index>(t) * d, c.data(), d);
+    if (!(mu >= tol)) return false;
   }
   return true;
 }

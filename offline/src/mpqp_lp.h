@@ -8,7 +8,12 @@
 // stationary point drop the most negative multiplier. The working-row Gram
 // rows (at most d) are kept as Aw' = U R (U orthonormal, re-orthogonalised
 // Gram-Schmidt on insertion, Givens rotations on removal): O(d k) per step,
-// no allocation after the first solve of a given size.
+// no allocation after the first solve of a given size. At a vertex (d
+// working rows Aw) it keeps B = Aw^-1 instead: dropping working row t
+// moves along -B e_t, and the row q that enters replaces it by a rank-one
+// update of B (the revised simplex method's product form), O(d^2) per
+// pivot; B is formed afresh (Gauss-Jordan) whenever an LP reaches or
+// starts from a vertex, so its rounding grows over one LP's pivots only.
 
 #include <vector>
 
@@ -19,11 +24,12 @@ namespace empc::offline::internal {
 
 enum class ActiveSetLpStatus { kOptimal, kReached, kUnbounded, kIterationLimit };
 
-// A vertex of an LP's rows: the point, its working rows (indices into the
-// rows) and their factor Aw' = U R, as an optimal LP left them.
+// A vertex of an LP's rows: the point, its d working rows (indices into
+// the rows) and the inverse B = Aw^-1 of their matrix (column t belongs to
+// rows[t]), as an optimal LP left them.
 struct LpVertex {
   Eigen::VectorXd x;
-  Eigen::MatrixXd U, R;
+  Eigen::MatrixXd B;
   std::vector<int> rows;
 };
 
@@ -32,9 +38,9 @@ class ActiveSetLp {
   // Rows of G are the constraints (m x d). enabled[i] == 0 skips row i.
   // x: start (feasible up to tolerance), overwritten with the last iterate.
   // Stops early with kReached once c'x >= stop_value. `start` (may be
-  // null): a vertex of the same rows at x (a warm start with its working
-  // rows and factor); when one of its rows is not an enabled row tight at
-  // x, the LP starts at x with no working row instead.
+  // null): a vertex of the same rows at x (a warm start from its d working
+  // rows); when one of its rows is not an enabled row tight at x, or their
+  // matrix is singular, the LP starts at x with no working row instead.
   ActiveSetLpStatus Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
                              const Eigen::Ref<const Eigen::VectorXd>& h,
                     const std::vector<char>& enabled, const Eigen::VectorXd& c,
@@ -45,8 +51,13 @@ class ActiveSetLp {
   const std::vector<int>& working_rows() const { return work_; }
 
  private:
-  friend class VertexCache;  // reads the factor U R of an optimal vertex
+  friend class VertexCache;  // reads B of an optimal vertex
   bool AddRow(const Eigen::Ref<const Eigen::MatrixXd>& G, int row);
+  // B = Aw^-1 for the d working rows (Gauss-Jordan, partial pivoting);
+  // false when a pivot is below 1e-13 (numerically dependent rows).
+  bool FormInverse(const Eigen::Ref<const Eigen::MatrixXd>& G);
+  // The working row at position t leaves, row q enters (its column last).
+  bool Pivot(const Eigen::Ref<const Eigen::MatrixXd>& G, int t, int q);
   void RemoveRow(int pos);
   // v -= U U'v over the k working columns; coef.head(k) = U'v.
   void ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const;
@@ -56,6 +67,7 @@ class ActiveSetLp {
   std::vector<char> in_work_;
   Eigen::VectorXd slack_;
   Eigen::MatrixXd U_, R_;  // d x d, d x d (leading k columns used)
+  Eigen::MatrixXd B_, aug_;  // Aw^-1 at a vertex (d x d); FormInverse's [Aw I]
   Eigen::VectorXd gp_, p_, mu_;
   Eigen::VectorXd ratio_;  // the ratio test's scratch (RatioTest)
   Eigen::VectorXd uc_, cu_, v_;  // AddRow's U'v; U'c; AddRow's new column
@@ -65,10 +77,10 @@ class ActiveSetLp {
 
 // Optimal vertices of earlier LPs over a set of rows that only grows, most
 // recently used first (at most kSize), with their working rows (indices
-// into those rows) and factor, to start later LPs from (Maximize's
-// `start`). A vertex v whose d working rows are Aw' = U R is optimal for
-// another objective c too when R mu = U'c gives mu >= 0 (the LP's own
-// optimality tolerance): then max c'x = c'v, with no LP. Prune() when a
+// into those rows) and B = Aw^-1, to start later LPs from (Maximize's
+// `start`). A vertex v with working rows Aw is optimal for another
+// objective c too when mu = B'c >= 0 (the LP's own optimality
+// tolerance): then max c'x = c'v, with no LP. Prune() when a
 // row is added, Clear() when the rows are replaced.
 class VertexCache {
  public:
@@ -93,7 +105,6 @@ class VertexCache {
   bool InCone(const Vertex& v, const Eigen::VectorXd& c, double tol);
   std::vector<Vertex> v_;  // the first n_ are kept; the others are spare storage
   std::size_t n_ = 0;
-  Eigen::VectorXd mu_;
 };
 
 // Chebyshev ball of {x : g_i'x <= h_i} (rows assumed unit norm) restricted to

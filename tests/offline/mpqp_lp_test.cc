@@ -107,6 +107,89 @@ TEST(MpqpLp, StartFromAKeptVertexAndItsFallback) {
   EXPECT_LT(warm_iterations, lp.iterations());
 }
 
+// The LP pivots on B = Aw^-1 at vertices (a rank-one update per pivot,
+// formed afresh when an LP starts at or reaches a vertex). Chains of LPs
+// warm-started from kept vertices, as the redundancy tests run them, on
+// degenerate rows: the cube |x_i| <= 1 plus random rows through its
+// vertices (d + 1 and more tight rows there) and duplicated rows, for
+// random objectives and for rows' normals (optima on faces). Every optimum
+// is certified by duality outside the LP's bookkeeping: feasible, its
+// working rows tight and c = W'mu with mu >= 0; so is every vertex the
+// cache answers with, without an LP.
+TEST(MpqpLp, WarmStartedChainsOnDegenerateRowsEndCertified) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n01;
+  std::uniform_int_distribution<int> coin(0, 1);
+  const double inf = std::numeric_limits<double>::infinity();
+  ActiveSetLp lp;
+  int warm_starts = 0, cache_answers = 0;
+  for (int d : {2, 3, 5, 9, 10, 13, 20}) {
+    const int extra = 3 * d, dup = d;
+    const int m = 2 * d + extra + dup;
+    Eigen::MatrixXd G(m, d);
+    Eigen::VectorXd h(m);
+    G.topRows(d) = Eigen::MatrixXd::Identity(d, d);
+    G.middleRows(d, d) = -Eigen::MatrixXd::Identity(d, d);
+    h.head(2 * d).setOnes();
+    for (int i = 2 * d; i < 2 * d + extra; ++i) {
+      Eigen::VectorXd v(d), a(d);
+      for (int j = 0; j < d; ++j) v(j) = coin(rng) ? 1.0 : -1.0;
+      for (int j = 0; j < d; ++j) a(j) = n01(rng) + 0.5 * v(j);
+      a.normalize();
+      if (a.dot(v) < 0) a = -a;
+      G.row(i) = a.transpose();
+      h(i) = a.dot(v);  // through the cube's vertex v
+    }
+    for (int i = 2 * d + extra; i < m; ++i) {  // duplicates of earlier rows
+      const int src = std::uniform_int_distribution<int>(0, 2 * d + extra - 1)(rng);
+      G.row(i) = G.row(src);
+      h(i) = h(src);
+    }
+    const std::vector<char> enabled(m, 1);
+    VertexCache cache;
+    const auto certify = [&](const Eigen::VectorXd& c, const Eigen::VectorXd& x,
+                             const std::vector<int>& work, const char* what) {
+      EXPECT_LE((G * x - h).maxCoeff(), 1e-11) << what << ", d = " << d;
+      // (an optimum on a face, c in the span of fewer rows, has fewer)
+      const int nw = static_cast<int>(work.size());
+      ASSERT_LE(nw, d) << what << ", d = " << d;
+      Eigen::MatrixXd W(nw, d);
+      for (int k = 0; k < nw; ++k) {
+        W.row(k) = G.row(work[k]);
+        EXPECT_LE(std::abs(h(work[k]) - G.row(work[k]).dot(x)), 1e-11) << what << ", d = " << d;
+      }
+      const Eigen::VectorXd mu = W.transpose().fullPivLu().solve(c);
+      EXPECT_LE((W.transpose() * mu - c).norm(), 1e-9 * (1 + c.norm())) << what << ", d = " << d;
+      EXPECT_GE(mu.minCoeff(), -1e-10 * (1 + c.norm())) << what << ", d = " << d;
+    };
+    for (int trial = 0; trial < 60; ++trial) {
+      Eigen::VectorXd c(d);
+      for (int j = 0; j < d; ++j) c(j) = n01(rng);
+      if (trial % 3 == 0) c = G.row(std::uniform_int_distribution<int>(0, m - 1)(rng)).transpose();
+      if (const Eigen::VectorXd* v = cache.Find(c)) {
+        ++cache_answers;
+        // (Find moved it to the front: Best over c finds it or one as good.)
+        double value;
+        const VertexCache::Vertex* b = cache.Best(c, &value);
+        ASSERT_NE(b, nullptr);
+        EXPECT_LE(std::abs(value - c.dot(*v)), 1e-9 * (1 + c.norm()));
+        certify(c, b->x, b->rows, "cached vertex");
+        continue;
+      }
+      double value;
+      const VertexCache::Vertex* best = cache.Best(c, &value);
+      Eigen::VectorXd x = best ? best->x : Eigen::VectorXd::Zero(d);
+      warm_starts += best != nullptr;
+      ASSERT_EQ(lp.Maximize(G, h, enabled, c, x, inf, 0, best), ActiveSetLpStatus::kOptimal)
+          << "d = " << d << ", trial " << trial;
+      certify(c, x, lp.working_rows(), "LP optimum");
+      cache.Add(lp, x);
+    }
+  }
+  EXPECT_GT(warm_starts, 100);  // the chains did run from kept vertices
+  EXPECT_GT(cache_answers, 0);
+}
+
 // The kernels (mpqp_kernels.h; the CPU's clone) against plain references.
 TEST(MpqpKernels, MatVecIsTheProductWithAnyLeadingDimension) {
   std::mt19937 rng(7);
