@@ -136,28 +136,40 @@ EMPC_CPU_CLONES void ActiveSetLp::RemoveRow(int pos) {
 }
 
 // B = Aw^-1 by Gauss-Jordan on [Aw I] (Aw's row t: G's row work_[t]),
-// with partial pivoting; B's column t then belongs to work_[t].
+// with partial pivoting; B's column t then belongs to work_[t]. [Aw I] is
+// held row-major (aug_'s columns are its rows), so a row operation is one
+// contiguous loop.
 EMPC_CPU_CLONES bool ActiveSetLp::FormInverse(const Eigen::Ref<const Eigen::MatrixXd>& G) {
   const int d = static_cast<int>(G.cols());
   if (k_ != d) return false;
-  aug_.resize(d, 2 * d);
-  for (int t = 0; t < d; ++t) aug_.row(t).head(d) = G.row(work_[t]);
-  aug_.rightCols(d).setIdentity();
+  const int w = 2 * d;
+  aug_.resize(w, d);
+  double* a = aug_.data();
+  for (int t = 0; t < d; ++t) {
+    double* row = a + static_cast<Eigen::Index>(t) * w;
+    for (int j = 0; j < d; ++j) row[j] = G(work_[t], j);
+    for (int j = 0; j < d; ++j) row[d + j] = j == t ? 1.0 : 0.0;
+  }
   for (int j = 0; j < d; ++j) {
     int piv = j;
     for (int i = j + 1; i < d; ++i)
-      if (std::abs(aug_(i, j)) > std::abs(aug_(piv, j))) piv = i;
-    if (!(std::abs(aug_(piv, j)) > 1e-13)) return false;
-    if (piv != j) aug_.row(piv).swap(aug_.row(j));
-    const double inv = 1.0 / aug_(j, j);
-    aug_.row(j).tail(2 * d - j) *= inv;
+      if (std::abs(a[i * w + j]) > std::abs(a[piv * w + j])) piv = i;
+    if (!(std::abs(a[piv * w + j]) > 1e-13)) return false;
+    double* rj = a + static_cast<Eigen::Index>(j) * w;
+    if (piv != j) std::swap_ranges(rj, rj + w, a + static_cast<Eigen::Index>(piv) * w);
+    const double inv = 1.0 / rj[j];
+    for (int c = j; c < w; ++c) rj[c] *= inv;
     for (int i = 0; i < d; ++i) {
       if (i == j) continue;
-      const double f = aug_(i, j);
-      if (f != 0.0) aug_.row(i).tail(2 * d - j) -= f * aug_.row(j).tail(2 * d - j);
+      double* ri = a + static_cast<Eigen::Index>(i) * w;
+      const double f = ri[j];
+      if (f == 0.0) continue;
+      for (int c = j; c < w; ++c) ri[c] -= f * rj[c];
     }
   }
-  B_ = aug_.rightCols(d);
+  B_.resize(d, d);
+  for (int t = 0; t < d; ++t)
+    for (int r = 0; r < d; ++r) B_(r, t) = a[r * w + d + t];
   return true;
 }
 

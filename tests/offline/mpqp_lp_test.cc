@@ -174,6 +174,12 @@ TEST(MpqpLp, WarmStartedChainsOnDegenerateRowsEndCertified) {
         ASSERT_NE(b, nullptr);
         EXPECT_LE(std::abs(value - c.dot(*v)), 1e-9 * (1 + c.norm()));
         certify(c, b->x, b->rows, "cached vertex");
+        // Its B (formed when its LP started, then updated at every pivot)
+        // is still Aw^-1.
+        Eigen::MatrixXd W(d, d);
+        for (int k = 0; k < d; ++k) W.row(k) = G.row(b->rows[k]);
+        EXPECT_LE((W * b->B - Eigen::MatrixXd::Identity(d, d)).cwiseAbs().maxCoeff(), 1e-9)
+            << "d = " << d;
         continue;
       }
       double value;
