@@ -11,6 +11,7 @@
 #include <map>
 #include <memory>
 
+#include "empc/offline/huge_page_heaps.h"
 #include "empc/offline/mpqp.h"
 #include "empc/offline/scenario.h"
 #include "empc/online/active_set_qp.h"
@@ -151,4 +152,13 @@ BENCHMARK(BM_PaperRegions)
 
 }  // namespace
 
-BENCHMARK_MAIN();
+// As `empc build` and `empc mpqp` run: the heap in transparent huge pages
+// (empc/offline/huge_page_heaps.h; EMPC_HUGE_PAGES=0 measures without).
+int main(int argc, char** argv) {
+  empc::offline::ReexecWithHugePageHeaps(argv);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -35,6 +35,7 @@ add_library(empc_offline
   src/partition_slice.cc
   src/tuning.cc
   src/build_jobs.cc
+  src/huge_page_heaps.cc
   ${EMPC_EMBEDDED_SCENARIOS}
 )
 add_library(empc::offline ALIAS empc_offline)

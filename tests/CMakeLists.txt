@@ -80,6 +80,15 @@ target_include_directories(offline_mpqp_lp_test PRIVATE ${PROJECT_SOURCE_DIR}/of
 target_compile_definitions(offline_mpqp_lp_test PRIVATE
                            EMPC_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
+# The region builders' heap in transparent huge pages: the re-exec, through
+# a probe program run with controlled environments.
+add_executable(huge_page_probe offline/huge_page_probe.cc)
+target_link_libraries(huge_page_probe PRIVATE empc::offline empc_build_flags)
+empc_add_gtest(offline_huge_page_heaps_test SOURCES offline/huge_page_heaps_test.cc LIBS empc::offline)
+target_compile_definitions(offline_huge_page_heaps_test PRIVATE
+                           EMPC_PROBE_PATH="$<TARGET_FILE:huge_page_probe>")
+add_dependencies(offline_huge_page_heaps_test huge_page_probe)
+
 # ---- explicit controller (tables built by offline/, evaluated by online/) -----
 empc_add_gtest(offline_explicit_equivalence_test SOURCES offline/explicit_equivalence_test.cc
                LIBS empc::offline LABELS explicit)

@@ -7,6 +7,7 @@
 
 #include "empc/cli_args.h"
 #include "empc/commands.h"
+#include "empc/offline/huge_page_heaps.h"
 
 namespace {
 
@@ -52,6 +53,10 @@ int main(int argc, char** argv) {
     PrintUsage(stdout);
     return 0;
   }
+  // The region builders hold gigabytes in small allocations: their heap
+  // in transparent huge pages (empc/offline/huge_page_heaps.h; once, by
+  // re-executing this program; EMPC_HUGE_PAGES=0 turns it off).
+  if (name == "build" || name == "mpqp") empc::offline::ReexecWithHugePageHeaps(argv);
   for (const Command& c : kCommands) {
     if (name != c.name) continue;
     try {
