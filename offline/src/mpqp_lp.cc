@@ -206,6 +206,27 @@ EMPC_CPU_CLONES bool ActiveSetLp::Pivot(const Eigen::Ref<const Eigen::MatrixXd>&
   return true;
 }
 
+// The working row to drop at a stationary point, from its multipliers
+// mu_ (k_ of them): the most negative below -1e-12 (1 + |c|), or after
+// repeated zero steps (more than d + 2) the negative one of the smallest
+// row index (Bland's rule, against cycling); -1 when none is negative.
+int ActiveSetLp::RowToDrop(int zero_steps, double cnorm) const {
+  const int d = static_cast<int>(U_.rows());
+  int drop = -1;
+  double most = -1e-12 * (1.0 + cnorm);
+  for (int i = 0; i < k_; ++i) {
+    if (mu_(i) < most) {
+      if (zero_steps > d + 2) {
+        if (drop < 0 || work_[i] < work_[drop]) drop = i;
+      } else {
+        most = mu_(i);
+        drop = i;
+      }
+    }
+  }
+  return drop;
+}
+
 EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const Eigen::MatrixXd>& G,
                                         const Eigen::Ref<const Eigen::VectorXd>& h,
                                const std::vector<char>& enabled, const Eigen::VectorXd& c,
@@ -262,102 +283,56 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
   while (iterations_ < max_iterations) {
     ++iterations_;
     if (c.dot(x) >= stop_value) return ActiveSetLpStatus::kReached;
+    int drop = -1;  // (vertex: the working row that leaves along p)
     if (vertex) {
-      // mu = B'c: c = Aw'mu. Drop the most negative (Bland's smallest row
-      // after repeated zero steps), as below.
+      // mu = B'c: c = Aw'mu. Along p = -B e_drop the other working rows
+      // stay tight and c'p = -mu_drop > 0 (the edge the projection below
+      // would give, scaled); the leaving row's rate g'p = -1 cannot block.
       double* mu = mu_.data();
       for (int t = 0; t < d; ++t) mu[t] = Dot(B_.data() + static_cast<Eigen::Index>(t) * d, c.data(), d);
-      int drop = -1;
-      double most = -1e-12 * (1.0 + cnorm);
-      for (int t = 0; t < d; ++t) {
-        if (mu[t] < most) {
-          if (zero_steps > d + 2) {
-            if (drop < 0 || work_[t] < work_[drop]) drop = t;
-          } else {
-            most = mu[t];
-            drop = t;
-          }
-        }
-      }
+      drop = RowToDrop(zero_steps, cnorm);
       if (drop < 0) return ActiveSetLpStatus::kOptimal;
-      // Along p = -B e_drop the other working rows stay tight and c'p =
-      // -mu_drop > 0 (the edge the projection below would give, scaled).
       p_ = -B_.col(drop);
-      in_work_[work_[drop]] = 0;  // (its rate g'p = -1: it cannot block)
-      auto gpv = gp_.head(m);
-      MatVec(G.data(), G.outerStride(), m, d, p_.data(), gpv.data());
-      const int best = RatioTest(gpv.data(), slack_.data(), enabled.data(), in_work_.data(), m,
-                                 1e-7 * p_.norm(), ratio_.data());
-      in_work_[work_[drop]] = 1;
-      if (best < 0) {
-        const double cp = c.dot(p_);
-        if (std::isfinite(stop_value) && cp > 0) {
-          x.noalias() += ((stop_value - c.dot(x)) / cp + 1e-12) * p_;
-          return ActiveSetLpStatus::kReached;
+    } else {
+      // p = c - Aw' mu = (I - U U') c,  R mu = U' c (cu_ = U'c). A row
+      // added updates both by its new column of U; a removal recomputes them.
+      if (!p_current) {
+        p_ = c;
+        ProjectOut(p_, cu_);  // p = c - U U'c, cu_ = U'c
+        Reorthogonalise(cnorm);
+        p_current = true;
+      }
+      if (p_.norm() <= 1e-11 * (1.0 + cnorm)) {
+        // Stationary on the current face: c = Aw' mu. R mu = U'c by
+        // columns: mu_i, then its column out of the rows above (no chain
+        // of dependent subtractions), with the diagonal's reciprocals
+        // formed first (independent divisions; uc_ is AddRow's scratch),
+        // so the chain has no division either.
+        double* mu = mu_.data();
+        double* inv = uc_.data();
+        for (int i = 0; i < k_; ++i) inv[i] = 1.0 / R_(i, i);
+        for (int i = 0; i < k_; ++i) mu[i] = cu_(i);
+        for (int i = k_ - 1; i >= 0; --i) {
+          const double* Ri = R_.data() + static_cast<Eigen::Index>(i) * d;
+          mu[i] *= inv[i];
+          const double mi = mu[i];
+          for (int t = 0; t < i; ++t) mu[t] -= mi * Ri[t];
         }
-        return ActiveSetLpStatus::kUnbounded;
+        const int out = RowToDrop(zero_steps, cnorm);
+        if (out < 0) return ActiveSetLpStatus::kOptimal;
+        RemoveRow(out);
+        p_current = false;
+        continue;
       }
-      const double best_t = slack_(best) / gpv(best);
-      x.noalias() += best_t * p_;
-      slack_.head(m).noalias() -= best_t * gpv;
-      for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
-      slack_(best) = 0.0;
-      zero_steps = best_t <= 1e-14 ? zero_steps + 1 : 0;
-      if (!Pivot(G, drop, best)) return ActiveSetLpStatus::kIterationLimit;  // numerically dependent
-      continue;
     }
-    // p = c - Aw' mu = (I - U U') c,  R mu = U' c (cu_ = U'c). A row added
-    // updates both by its new column of U; a removal recomputes them.
-    if (!p_current) {
-      p_ = c;
-      ProjectOut(p_, cu_);  // p = c - U U'c, cu_ = U'c
-      Reorthogonalise(cnorm);
-      p_current = true;
-    }
-    const double pnorm = p_.norm();
-    if (pnorm <= 1e-11 * (1.0 + cnorm)) {
-      // Stationary on the current face: c = Aw' mu. Drop a negative multiplier
-      // (the most negative; Bland's smallest index after repeated zero steps).
-      // R mu = U'c by columns: mu_i, then its column out of the rows above
-      // (no chain of dependent subtractions), with the diagonal's
-      // reciprocals formed first (independent divisions; uc_ is AddRow's
-      // scratch), so the chain has no division either.
-      double* mu = mu_.data();
-      double* inv = uc_.data();
-      for (int i = 0; i < k_; ++i) inv[i] = 1.0 / R_(i, i);
-      for (int i = 0; i < k_; ++i) mu[i] = cu_(i);
-      for (int i = k_ - 1; i >= 0; --i) {
-        const double* Ri = R_.data() + static_cast<Eigen::Index>(i) * d;
-        mu[i] *= inv[i];
-        const double mi = mu[i];
-        for (int t = 0; t < i; ++t) mu[t] -= mi * Ri[t];
-      }
-      int drop = -1;
-      double most = -1e-12 * (1.0 + cnorm);
-      for (int i = 0; i < k_; ++i) {
-        if (mu_(i) < most) {
-          if (zero_steps > d + 2) {
-            if (drop < 0 || work_[i] < work_[drop]) drop = i;
-          } else {
-            most = mu_(i);
-            drop = i;
-          }
-        }
-      }
-      if (drop < 0) return ActiveSetLpStatus::kOptimal;
-      RemoveRow(drop);
-      p_current = false;
-      continue;
-    }
-    // Ratio test.
+    // Ratio test along p: the smallest slack_i / gp_i over the rows that
+    // can block (gp_i above thr: entering rows stay well independent), as
+    // the division-free scan slack_i gp_best < slack_best gp_i picks it
+    // (RatioTest).
     auto gp = gp_.head(m);
     MatVec(G.data(), G.outerStride(), m, d, p_.data(), gp.data());
-    // The smallest slack_i / gp_i over the rows that can block (gp_i above
-    // thr: entering rows stay well independent), as the division-free scan
-    // slack_i gp_best < slack_best gp_i picks it (RatioTest).
     const int best = RatioTest(gp.data(), slack_.data(), enabled.data(), in_work_.data(), m,
-                               1e-7 * pnorm, ratio_.data());
-    const double best_t = best >= 0 ? slack_(best) / gp(best) : std::numeric_limits<double>::infinity();
+                               1e-7 * p_.norm(), ratio_.data());
     if (best < 0) {
       // Unbounded ray: reach the stop value along it when it is finite.
       const double cp = c.dot(p_);
@@ -367,12 +342,18 @@ EMPC_CPU_CLONES ActiveSetLpStatus ActiveSetLp::Maximize(const Eigen::Ref<const E
       }
       return ActiveSetLpStatus::kUnbounded;
     }
+    const double best_t = slack_(best) / gp(best);
     x.noalias() += best_t * p_;
     slack_.head(m).noalias() -= best_t * gp;
     for (int i = 0; i < m; ++i) slack_(i) = std::max(slack_(i), 0.0);
     slack_(best) = 0.0;
     zero_steps = best_t <= 1e-14 ? zero_steps + 1 : 0;
-    if (!AddRow(G, best)) return ActiveSetLpStatus::kIterationLimit;  // numerically dependent
+    // The blocking row enters (numerically dependent: give up).
+    if (vertex) {
+      if (!Pivot(G, drop, best)) return ActiveSetLpStatus::kIterationLimit;
+      continue;
+    }
+    if (!AddRow(G, best)) return ActiveSetLpStatus::kIterationLimit;
     if (k_ == d && FormInverse(G)) {  // a vertex: on with B (else with U R, as before)
       vertex = true;
       continue;

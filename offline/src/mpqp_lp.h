@@ -59,6 +59,7 @@ class ActiveSetLp {
   // The working row at position t leaves, row q enters (its column last).
   bool Pivot(const Eigen::Ref<const Eigen::MatrixXd>& G, int t, int q);
   void RemoveRow(int pos);
+  int RowToDrop(int zero_steps, double cnorm) const;  // position in work_, or -1
   // v -= U U'v over the k working columns; coef.head(k) = U'v.
   void ProjectOut(Eigen::VectorXd& v, Eigen::VectorXd& coef) const;
   void Reorthogonalise(double cnorm);  // p_ against the working rows once more, if |p_| << |c|
