@@ -863,6 +863,171 @@ void ChooseLeadRows(const TableBuildOptions& o, const std::vector<Eigen::VectorX
   }
 }
 
+// The lead rows' lower ends (regions::Table::lead_lower). Every theta
+// that region r's membership test accepts and the tree sends to leaf f
+// lies in
+//   P' = { s_j a_j' theta <= s_j b_j + tol + e_j  (the rows j of r),
+//          n_i' theta <= o_i + e_i  (f's cell: the path's cuts, sides
+//          taken as n_i' theta <= o_i),
+//          lb - tol <= theta <= ub + tol }
+// (e_j, e_i cover the rounding of the test's and of the tree's double
+// sums), so L = min c' theta over P', c = s a_h, is the lower end of lead
+// row s in entry (f, r). RegionLp::Max(-c) returns a weak-duality bound,
+// above the true maximum whatever the LP's rounding, so -Max is below the
+// minimum. A fixed component (lb = ub) stays fixed in the LP: the accepted
+// theta may leave it by tol, which moves row j by at most tol sum_fixed
+// |a_ji| (added to its offset) and c' theta by at most tol sum_fixed |c_i|
+// (taken off L). The result is lowered once more by a margin for the
+// bound's own double arithmetic. Each entry's LPs start from the Chebyshev
+// centre of P' (an LP feasible from any start); where that or a Max fails,
+// the end over r alone (P' without the cell, from r's interior point)
+// stands, and kNoLowerEnd where that fails too. On the default N = 20
+// tables the cell leaves a third as many wrong candidates past the screens
+// of the slowest misses as r alone does.
+class LeadEnds {
+ public:
+  LeadEnds(const regions::Table& t) : t_(t), p_(t.parameter_dim), tol_(t.membership_tolerance),
+                                       lb_(p_), ub_(p_), M_(p_) {
+    for (int i = 0; i < p_; ++i) {
+      const bool free = t.domain_ub[i] > t.domain_lb[i];
+      lb_(i) = t.domain_lb[i] - (free ? tol_ : 0.0);
+      ub_(i) = t.domain_ub[i] + (free ? tol_ : 0.0);
+      M_(i) = std::max(std::abs(t.domain_lb[i]), std::abs(t.domain_ub[i])) + tol_;
+      if (!free) fixed_.push_back(i);
+    }
+  }
+  const Eigen::VectorXd& lb() const { return lb_; }
+  const Eigen::VectorXd& ub() const { return ub_; }
+  // The rows of region r, as P' has them.
+  void Region(std::int32_t r, RegionInput* in) const {
+    const std::int32_t b0 = t_.region_begin[r], rows = t_.region_begin[r + 1] - b0;
+    in->Ath.resize(rows, p_);
+    in->bth.resize(rows);
+    for (std::int32_t j = 0; j < rows; ++j) {
+      const std::int32_t s = t_.region_halfspace[b0 + j];
+      double S = 0, F = 0;
+      for (int i = 0; i < p_; ++i) {
+        in->Ath(j, i) = Coef(s, i);
+        S += std::abs(in->Ath(j, i)) * M_(i);
+      }
+      for (const int i : fixed_) F += std::abs(in->Ath(j, i));
+      const double b = Offset(s);
+      in->bth(j) = b + tol_ + 1e-13 * (1 + std::abs(b) + S) + tol_ * F;
+    }
+  }
+  // Leaf cells: the cuts on each leaf's path (tree_left: n' theta <= o).
+  std::vector<std::vector<Cut>> Cells() const {
+    std::vector<std::vector<Cut>> cells(t_.num_leaves());
+    if (t_.num_nodes() == 0) return cells;
+    std::vector<std::pair<std::int32_t, std::vector<Cut>>> stack{{0, {}}};
+    while (!stack.empty()) {
+      auto [node, path] = std::move(stack.back());
+      stack.pop_back();
+      Cut left, right;
+      left.a.assign(t_.tree_normal.begin() + static_cast<std::ptrdiff_t>(node) * p_,
+                    t_.tree_normal.begin() + static_cast<std::ptrdiff_t>(node + 1) * p_);
+      double S = 0;
+      for (int i = 0; i < p_; ++i) S += std::abs(left.a[i]) * M_(i);
+      const double o = t_.tree_offset[node], e = 1e-13 * (1 + std::abs(o) + S);
+      left.b = o + e;
+      right.a = left.a;
+      for (double& v : right.a) v = -v;
+      right.b = -o + e;
+      for (const auto& [child, cut] : {std::pair{t_.tree_left[node], left}, std::pair{t_.tree_right[node], right}}) {
+        std::vector<Cut> next = path;
+        next.push_back(cut);
+        if (child >= 0) stack.emplace_back(child, std::move(next));
+        else cells[~child] = std::move(next);
+      }
+    }
+    return cells;
+  }
+  // L for signed row s over the LP's loaded polytope, from start; kNoLowerEnd on failure.
+  double End(RegionLp& lp, std::int32_t s, const Eigen::VectorXd& start) const {
+    Eigen::VectorXd c(p_);
+    double cM = 0, cF = 0;
+    for (int i = 0; i < p_; ++i) {
+      c(i) = Coef(s, i);
+      cM += std::abs(c(i)) * M_(i);
+    }
+    for (const int i : fixed_) cF += std::abs(c(i));
+    const double hi = lp.Max(-c, start, std::numeric_limits<double>::infinity());
+    if (!std::isfinite(hi)) return regions::kNoLowerEnd;
+    const double end = -hi - tol_ * cF - 1e-12 * (1 + std::abs(hi) + cM);
+    return end <= Offset(s) + tol_ ? end : regions::kNoLowerEnd;  // (Table::Validate)
+  }
+
+ private:
+  double Coef(std::int32_t s, int i) const {
+    const std::int32_t h = s >= 0 ? s : ~s;
+    return (s >= 0 ? 1.0 : -1.0) * t_.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
+  }
+  double Offset(std::int32_t s) const {
+    return s >= 0 ? t_.halfspace_offset[s] : -t_.halfspace_offset[~s];
+  }
+  const regions::Table& t_;
+  int p_;
+  double tol_;
+  Eigen::VectorXd lb_, ub_, M_;
+  std::vector<int> fixed_;
+};
+
+void LeadLowerEnds(const TableBuildOptions& o, const std::vector<Box>& boxes, regions::Table& t) {
+  const int p = t.parameter_dim;
+  t.lead_lower.assign(t.lead_halfspace.size(), regions::kNoLowerEnd);
+  if (t.lead_begin.empty()) return;
+  const LeadEnds ends(t);
+  std::vector<RegionLp> lps(Threads(o), RegionLp(ends.lb(), ends.ub()));
+  std::vector<RegionInput> inputs(Threads(o));
+  // Over r alone, once per distinct lead row of r.
+  std::vector<std::vector<std::int32_t>> entries(t.num_regions());  // indices into lead_halfspace
+  for (std::size_t c = 0; c < t.leaf_region.size(); ++c)
+    for (std::int32_t k = t.lead_begin[c]; k < t.lead_begin[c + 1]; ++k) entries[t.leaf_region[c]].push_back(k);
+  internal::ParallelFor(Threads(o), t.num_regions(), [&](int r, int tid) {
+    if (entries[r].empty()) return;
+    ends.Region(r, &inputs[tid]);
+    lps[tid].Load(inputs[tid]);
+    const Eigen::VectorXd start =
+        boxes[r].interior.size() == p ? boxes[r].interior : Eigen::VectorXd(0.5 * (ends.lb() + ends.ub()));
+    std::vector<std::pair<std::int32_t, double>> done;  // (row, its end)
+    for (const std::int32_t k : entries[r]) {
+      const std::int32_t s = t.lead_halfspace[k];
+      auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == s; });
+      if (it == done.end()) {
+        done.emplace_back(s, ends.End(lps[tid], s, start));
+        it = done.end() - 1;
+      }
+      t.lead_lower[k] = it->second;
+    }
+  });
+  // Within each leaf's cell, per entry: never below the end over r alone.
+  const std::vector<std::vector<Cut>> cells = ends.Cells();
+  internal::ParallelFor(Threads(o), t.num_leaves(), [&](int f, int tid) {
+    Eigen::VectorXd centre;
+    for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
+      if (t.lead_begin[c + 1] == t.lead_begin[c]) continue;
+      const std::int32_t r = t.leaf_region[c];
+      ends.Region(r, &inputs[tid]);
+      lps[tid].Load(inputs[tid], cells[f]);
+      const Eigen::VectorXd from =
+          boxes[r].interior.size() == p ? boxes[r].interior : Eigen::VectorXd(0.5 * (ends.lb() + ends.ub()));
+      // A start in P': r's interior point when the cell holds it, else the
+      // Chebyshev centre.
+      bool inside = boxes[r].interior.size() == p;
+      for (const Cut& cut : cells[f]) {
+        if (!inside) break;
+        double v = 0;
+        for (int i = 0; i < p; ++i) v += cut.a[i] * from(i);
+        inside = v <= cut.b;
+      }
+      if (inside) centre = from;
+      else if (!(lps[tid].Chebyshev(from, &centre) >= 0)) continue;  // (NaN: not finished)
+      for (std::int32_t k = t.lead_begin[c]; k < t.lead_begin[c + 1]; ++k)
+        t.lead_lower[k] = std::max(t.lead_lower[k], ends.End(lps[tid], t.lead_halfspace[k], centre));
+    }
+  });
+}
+
 }  // namespace
 
 std::string TableBuildOptions::Validate() const {
@@ -1005,6 +1170,7 @@ TableBuildSummary FillTable(const std::vector<RegionInput>& regions,
   const auto t_order = std::chrono::steady_clock::now();
   const std::vector<Eigen::VectorXd> weight_points = OrderForEarlyExit(o, t);
   ChooseLeadRows(o, weight_points, boxes, t);
+  LeadLowerEnds(o, boxes, t);
   s.order_seconds = since(t_order);
   if (o.progress) std::fprintf(stderr, "table: candidate order and lead rows in %.1fs\n", s.order_seconds);
 

@@ -31,7 +31,7 @@ std::size_t Table::PayloadBytes() const {
          Bytes(region_halfspace) + Bytes(region_law) + Bytes(active_begin) +
          Bytes(active_row) + Bytes(law_gain) + Bytes(law_offset) + Bytes(tree_normal) +
          Bytes(tree_offset) + Bytes(tree_left) + Bytes(tree_right) + Bytes(leaf_begin) +
-         Bytes(leaf_region) + Bytes(lead_begin) + Bytes(lead_halfspace);
+         Bytes(leaf_region) + Bytes(lead_begin) + Bytes(lead_halfspace) + Bytes(lead_lower);
 }
 
 std::string Table::Validate() const {
@@ -78,7 +78,11 @@ std::string Table::Validate() const {
     if (r < 0 || static_cast<std::size_t>(r) >= R) return "leaf region index out of range";
   if (lead_begin.empty()) {
     if (!lead_halfspace.empty()) return "lead rows without offsets";
+    if (!lead_lower.empty()) return "lead lower ends without lead rows";
   } else {
+    if (!lead_lower.empty() && lead_lower.size() != lead_halfspace.size())
+      return "lead lower ends size differs from the lead rows";
+    if (!AllFinite(lead_lower)) return "lead lower ends not finite";
     if (!ValidCsr(lead_begin, leaf_region.size(), lead_halfspace.size())) return "lead offsets corrupt";
     for (std::size_t c = 0; c < leaf_region.size(); ++c) {
       if (lead_begin[c + 1] - lead_begin[c] > kMaxLeadRows) return "too many lead rows";
@@ -87,6 +91,13 @@ std::string Table::Validate() const {
       for (std::int32_t k = lead_begin[c]; k < lead_begin[c + 1]; ++k)
         if (std::find(rows_begin, rows_end, lead_halfspace[k]) == rows_end)
           return "lead row not a row of its region";
+    }
+    // A lower end above its row's upper end (s b_h + tol) would leave the
+    // region no point.
+    for (std::size_t k = 0; k < lead_lower.size(); ++k) {
+      const std::int32_t s = lead_halfspace[k], h = s >= 0 ? s : ~s;
+      if (!(lead_lower[k] <= (s >= 0 ? 1 : -1) * halfspace_offset[h] + membership_tolerance))
+        return "lead lower end above its row";
     }
   }
   // Children point strictly forward (node i -> child > i), so the tree is

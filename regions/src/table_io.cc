@@ -135,9 +135,9 @@ void Describe(Io<Archive>& io, ControllerData& d) {
   Describe(io, d.qp);
 }
 
-// Table class versions: 1, then 2 adds the lead rows at the end. A later
-// version adds fields under `if (version >= 3)` so that older files keep
-// loading.
+// Table class versions: 1, then 2 adds the lead rows at the end, 3 their
+// lower ends. A later version adds fields under `if (version >= 4)` so that
+// older files keep loading.
 template <class Archive>
 void Describe(Io<Archive>& io, Table& t, unsigned version) {
   io.Str("scenario", t.scenario);
@@ -172,6 +172,7 @@ void Describe(Io<Archive>& io, Table& t, unsigned version) {
     io.Vec("lead_begin", t.lead_begin);
     io.Vec("lead_halfspace", t.lead_halfspace);
   }
+  if (version >= 3) io.Vec("lead_lower", t.lead_lower);
 }
 
 constexpr unsigned kArchiveFlags = boost::archive::no_header | boost::archive::no_codecvt;

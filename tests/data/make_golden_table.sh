@@ -6,4 +6,4 @@
 # must keep loading them.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-EMPC_WRITE_GOLDEN=1 build/bin/regions_table_io_test --gtest_filter='TableIo.GoldenVersion2FileStillLoads'
+EMPC_WRITE_GOLDEN=1 build/bin/regions_table_io_test --gtest_filter='TableIo.GoldenVersion3FileStillLoads'

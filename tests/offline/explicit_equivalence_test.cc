@@ -80,7 +80,16 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
   regions::Table no_leads = t;
   no_leads.lead_begin.clear();
   no_leads.lead_halfspace.clear();
+  no_leads.lead_lower.clear();
   plain.Setup(no_leads);
+  // The lead rows without their lower ends (format version 2): the same
+  // answers, more rows tested.
+  ASSERT_EQ(t.lead_lower.size(), t.lead_halfspace.size()) << "the builder stores lower ends";
+  regions::Table no_ends = t;
+  no_ends.lead_lower.clear();
+  online::RegionLocator one_sided;
+  one_sided.Setup(no_ends);
+  long one_sided_tests = 0;
   std::mt19937_64 rng(seed);
   Eigen::VectorXd th(t.parameter_dim);
   long boundary = 0, boundary_inside = 0, misses = 0, tests = 0, plain_tests = 0, rechecks = 0;
@@ -102,6 +111,10 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(a.leaf, d.leaf);
     ASSERT_EQ(a.region, exact.Locate(th.data(), true).region);
     ASSERT_EQ(a.region, plain.Locate(th.data(), true).region);
+    const online::LocateResult e = one_sided.Locate(th.data());
+    ASSERT_EQ(a.region, e.region);
+    ASSERT_EQ(a.region, one_sided.Locate(th.data(), true).region);
+    one_sided_tests += e.halfspace_tests;
     tests += b.halfspace_tests;
     plain_tests += c.halfspace_tests;
     if (a.region < 0) {
@@ -142,6 +155,7 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     ASSERT_EQ(a.region, plain.Locate(th.data()).region) << "facet point " << k;
     ASSERT_EQ(a.region, exact.Locate(th.data()).region) << "facet point " << k;
     ASSERT_EQ(a.region, loc.Locate(th.data(), true).region) << "facet point " << k;
+    ASSERT_EQ(a.region, one_sided.Locate(th.data()).region) << "facet point " << k;
     ASSERT_EQ(a.region, exact.Locate(th.data(), true).region) << "facet point " << k;
     // The facet point is far within the float filter's error bound of the
     // row: the filter must have left it to the double test.
@@ -159,11 +173,15 @@ void ExpectPackedLocatorMatches(const regions::Table& t, int points, unsigned se
     EXPECT_GT(rechecks, 0) << "facet points never reached the double re-test";
   }
   std::printf("packed locator: %d random points (%ld misses, nearest region compared), %ld facet "
-              "points (%ld still inside their region): identical to the reference, with and "
-              "without lead rows (%.1f vs %.1f rows tested per random point) and without the "
-              "float filter (%ld rows left to its double re-test)\n",
+              "points (%ld still inside their region): identical to the reference, with lead "
+              "rows and their lower ends, with one-sided lead rows and without lead rows (%.1f / "
+              "%.1f / %.1f rows tested per random point) and without the float filter (%ld rows "
+              "left to its double re-test)\n",
               points, misses, boundary, boundary_inside, static_cast<double>(tests) / points,
-              static_cast<double>(plain_tests) / points, rechecks);
+              static_cast<double>(one_sided_tests) / points, static_cast<double>(plain_tests) / points,
+              rechecks);
+  // Where random points miss, the lower ends must cut the work.
+  if (misses > points / 4) EXPECT_LT(tests, one_sided_tests);
   EXPECT_GT(boundary, points / 10);
   // Both sides of the tolerance were exercised.
   EXPECT_GT(boundary_inside, 0);
@@ -352,6 +370,59 @@ void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect
 }
 
 // Under AddressSanitizer the two complete-table oracles use 25 000 points
+// The lead rows' lower ends hold (regions::Table::lead_lower): from points
+// of a region r in a leaf f, walk against each lead row c of entry (f, r)
+// to the last point that r still accepts and the tree still sends to f
+// (bisection), where c' theta is as low as that ray gets within r's
+// accepted set; it must not be below the row's lower end. Most lead rows
+// have an end, and over the walks the ends come within 1 % of the domain's
+// scale of the lowest value reached (a builder that gives loose ends, or
+// none, fails).
+void ExpectLowerEndsHold(const regions::Table& t, int points, unsigned seed) {
+  ASSERT_EQ(t.lead_lower.size(), t.lead_halfspace.size());
+  const int p = t.parameter_dim;
+  long finite = 0;
+  for (const double v : t.lead_lower) finite += v > regions::kNoLowerEnd;
+  EXPECT_GT(finite, static_cast<long>(t.lead_lower.size()) / 2) << "lead rows with a lower end";
+  double scale = 0;
+  for (int i = 0; i < p; ++i) scale = std::max(scale, t.domain_ub[i] - t.domain_lb[i]);
+  std::mt19937_64 rng(seed);
+  Eigen::VectorXd th(p), c(p);
+  long walks = 0, tight = 0;
+  for (int k = 0; k < points; ++k) {
+    for (int i = 0; i < p; ++i) th(i) = std::uniform_real_distribution<double>(t.domain_lb[i], t.domain_ub[i])(rng);
+    const online::LocateResult a = online::Locate(t, th.data());
+    if (a.region < 0) continue;
+    std::int32_t entry = -1;
+    for (std::int32_t e = t.leaf_begin[a.leaf]; e < t.leaf_begin[a.leaf + 1]; ++e)
+      if (t.leaf_region[e] == a.region) entry = e;
+    ASSERT_GE(entry, 0);
+    for (std::int32_t q = t.lead_begin[entry]; q < t.lead_begin[entry + 1]; ++q) {
+      const std::int32_t s = t.lead_halfspace[q], h = s >= 0 ? s : ~s;
+      for (int i = 0; i < p; ++i) c(i) = (s >= 0 ? 1 : -1) * t.halfspace_normal[h * p + i];
+      for (int i = 0; i < p; ++i) if (!(t.domain_ub[i] > t.domain_lb[i])) c(i) = 0;  // (stay in the domain)
+      const auto accepted = [&](double step) {
+        const Eigen::VectorXd x = th - step * c;
+        return online::InRegion(t, a.region, x.data()) && online::LocateLeaf(t, x.data()) == a.leaf;
+      };
+      double lo = 0, hi = 2 * scale;
+      if (accepted(hi)) continue;  // (unbounded within the domain along c: cannot happen in a box)
+      for (int it = 0; it < 80; ++it) (accepted(0.5 * (lo + hi)) ? lo : hi) = 0.5 * (lo + hi);
+      const Eigen::VectorXd x = th - lo * c;
+      double v = 0;
+      for (int i = 0; i < p; ++i) v += (s >= 0 ? 1 : -1) * t.halfspace_normal[h * p + i] * x(i);
+      ASSERT_GE(v, t.lead_lower[q]) << "point " << k << ", lead row " << s << " of region " << a.region;
+      ++walks;
+      tight += v - t.lead_lower[q] <= 0.01 * scale;
+    }
+  }
+  std::printf("lower ends: %ld of %zu lead rows have one; %ld walks to a region's far side, none "
+              "below its lead row's end, %ld within 1 %% of the domain's scale of it\n",
+              finite, t.lead_lower.size(), walks, tight);
+  EXPECT_GT(walks, points / 20);
+  EXPECT_GT(tight, walks / 4);
+}
+
 // each (the Release pass: 1e5; scripts/test.sh).
 constexpr int kOraclePoints = testing::kSanitized ? 25000 : 100000;
 
@@ -423,6 +494,7 @@ TEST(ExplicitEquivalence, DeepTreeOfABudgetedTableHidesNoRegion) {
   ExpectTreeFindsEveryCoveredPoint(t, 20000, 13);
   ExpectPackedLocatorMatches(t, 5000, 14);
   ExpectInteriorBallsHold(t, 5000, 15);
+  ExpectLowerEndsHold(t, 2000, 16);
 }
 
 // Closed loop: explicit and online control give the same trajectory.

@@ -13,6 +13,8 @@
 #include <fstream>
 #include <random>
 
+#include <limits>
+
 #include "empc/online/point_location.h"
 #include "support/synthetic_table.h"
 
@@ -43,6 +45,7 @@ void ExpectSameTable(const Table& a, const Table& b) {
   EXPECT_EQ(a.tree_depth, b.tree_depth);
   EXPECT_EQ(a.lead_begin, b.lead_begin);
   EXPECT_EQ(a.lead_halfspace, b.lead_halfspace);
+  EXPECT_EQ(a.lead_lower, b.lead_lower);
 }
 
 // The packed locator on t finds what the reference lookup finds.
@@ -102,6 +105,7 @@ TEST(TableIo, LocatorOnTableWithEmptyLeavesMisses) {
   t.leaf_region.clear();
   t.lead_begin.clear();
   t.lead_halfspace.clear();
+  t.lead_lower.clear();
   ASSERT_EQ(t.Validate(), "");
   for (bool filter : {true, false}) {
     online::RegionLocator loc;
@@ -253,14 +257,29 @@ TEST(TableIo, GoldenVersion1FileStillLoads) {
 }
 
 TEST(TableIo, GoldenVersion2FileStillLoads) {
-  const std::string golden = std::string(EMPC_TEST_DATA_DIR) + "/table_v2.empc";
+  const Table t = LoadTable(std::string(EMPC_TEST_DATA_DIR) + "/table_v2.empc");
+  EXPECT_EQ(t.scenario, "synthetic");
+  EXPECT_EQ(t.num_regions(), 26);
+  ASSERT_EQ(t.lead_begin.size(), t.leaf_region.size() + 1);
+  EXPECT_GT(t.lead_halfspace.size(), 0u);
+  EXPECT_TRUE(t.lead_lower.empty());  // (version 3 adds them)
+  ExpectLocatorMatchesReference(t, 4);
+}
+
+// Version 3 adds the lead rows' lower ends.
+TEST(TableIo, GoldenVersion3FileStillLoads) {
+  const std::string golden = std::string(EMPC_TEST_DATA_DIR) + "/table_v3.empc";
   if (std::getenv("EMPC_WRITE_GOLDEN")) SaveTable(SmallTable(), golden);
   const Table t = LoadTable(golden);
   EXPECT_EQ(t.scenario, "synthetic");
   EXPECT_EQ(t.num_regions(), 26);
   ASSERT_EQ(t.lead_begin.size(), t.leaf_region.size() + 1);
   EXPECT_GT(t.lead_halfspace.size(), 0u);
-  ExpectLocatorMatchesReference(t, 4);
+  ASSERT_EQ(t.lead_lower.size(), t.lead_halfspace.size());
+  long finite = 0;
+  for (const double v : t.lead_lower) finite += v > kNoLowerEnd;
+  EXPECT_GT(finite, 0);
+  ExpectLocatorMatchesReference(t, 5);
 }
 
 // The locator's screens fill the lanes of entries with fewer lead rows
@@ -285,9 +304,11 @@ TEST(TableIo, LocatorScreensMatchReferenceForEveryLeadRowCount) {
   Table t = good;
   t.lead_begin.assign(good.leaf_region.size() + 1, 0);
   t.lead_halfspace.clear();
+  t.lead_lower.clear();
   ASSERT_EQ(t.Validate(), "");
   ExpectLocatorMatchesReference(t, 5);
   t.lead_halfspace.clear();
+  t.lead_lower.clear();
   std::vector<int> count(kMaxLeadRows + 1, 0);
   for (std::size_t c = 0; c < good.leaf_region.size(); ++c) {
     const std::int32_t r = good.leaf_region[c];
@@ -336,12 +357,47 @@ TEST(TableIo, LeadRowsAreValidated) {
   t.lead_begin.clear();  // rows without offsets
   EXPECT_NE(t.Validate().find("lead rows without offsets"), std::string::npos);
   t.lead_halfspace.clear();  // none at all: a valid (version-1 style) table
+  t.lead_lower.clear();
   EXPECT_EQ(t.Validate(), "");
   t = good;  // five rows for one entry
   const std::int32_t row = good.region_halfspace[good.region_begin[r]];
   t.lead_halfspace.insert(t.lead_halfspace.begin() + good.lead_begin[c], 5, row);
+  t.lead_lower.insert(t.lead_lower.begin() + good.lead_begin[c], 5, kNoLowerEnd);
   for (std::size_t k = c + 1; k < t.lead_begin.size(); ++k) t.lead_begin[k] += 5;
   EXPECT_NE(t.Validate().find("too many lead rows"), std::string::npos);
+}
+
+// A lower end only saves work too, but one above its region's points would
+// reject them: a loader refuses lower ends of the wrong count, NaN or
+// infinite ones, and one above its own row's upper end (the region would
+// be empty). kNoLowerEnd (none known) is valid.
+TEST(TableIo, LeadLowerEndsAreValidated) {
+  const Table good = SmallTable();
+  ASSERT_EQ(good.Validate(), "");
+  ASSERT_EQ(good.lead_lower.size(), good.lead_halfspace.size());
+  Table t = good;
+  t.lead_lower.push_back(kNoLowerEnd);  // one more than the lead rows
+  EXPECT_NE(t.Validate().find("lead lower ends size"), std::string::npos);
+  t = good;
+  t.lead_lower[0] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(t.Validate().find("lead lower ends not finite"), std::string::npos);
+  EXPECT_THROW(SerializeTable(t), TableFileError);
+  t.lead_lower[0] = -std::numeric_limits<double>::infinity();
+  EXPECT_NE(t.Validate().find("lead lower ends not finite"), std::string::npos);
+  t = good;
+  const std::int32_t s = t.lead_halfspace[0], h = s >= 0 ? s : ~s;
+  t.lead_lower[0] = (s >= 0 ? 1 : -1) * t.halfspace_offset[h] + 2 * t.membership_tolerance;
+  EXPECT_NE(t.Validate().find("lead lower end above its row"), std::string::npos);
+  t = good;
+  t.lead_lower.assign(t.lead_lower.size(), kNoLowerEnd);
+  EXPECT_EQ(t.Validate(), "");
+  ExpectLocatorMatchesReference(t, 6);
+  t.lead_lower.clear();  // none (a version-2 table)
+  EXPECT_EQ(t.Validate(), "");
+  t.lead_begin.clear();
+  t.lead_halfspace.clear();
+  t.lead_lower = good.lead_lower;
+  EXPECT_NE(t.Validate().find("lead lower ends without lead rows"), std::string::npos);
 }
 
 }  // namespace

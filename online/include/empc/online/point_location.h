@@ -228,7 +228,11 @@ class RegionLocator {
   void SetupDoubleBlocks(const regions::Table& t);   // (without the filter only)
   void SetupDoubleScreens(const regions::Table& t);  // (without the filter only)
   void SetupBalls(const regions::Table& t);
-  bool FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane) const;
+  // (With lam: also the float threshold below which the row's float sum
+  // shows theta under the row's lower end `lower`, Table::lead_lower; -inf
+  // when there is none.)
+  bool FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane,
+                 double lower = regions::kNoLowerEnd, float* lam = nullptr) const;
   bool HoldsFiltered(std::int32_t r, const double* theta, const float* thf,
                      LocateResult* res) const noexcept;
   bool HoldsBall(std::int32_t r, const double* theta, const float* thf, double* rho) const noexcept;
@@ -271,6 +275,9 @@ class RegionLocator {
   std::vector<std::int32_t> fscreen_begin_;  // leaves + 1
   int screen_depth_ = 1;                     // screen blocks per group of 8 (lead rows per entry)
   std::vector<float> fscreens_;              // per leaf and group of 8 candidates: screen_depth_ blocks
+  // Per screen block, the 8 lanes' lower-end thresholds (FilterRow's lam;
+  // -inf: none): a lane whose float sum is below its own is rejected too.
+  std::vector<float> fscreen_lower_;
 };
 
 }  // namespace empc::online

@@ -25,7 +25,8 @@
 /// cover only part of the domain).
 ///
 /// Format versions: 1, the fields above; 2 adds the leaf entries' lead rows
-/// (lead_begin, lead_halfspace), a speed hint that version-1 files lack.
+/// (lead_begin, lead_halfspace), a speed hint that version-1 files lack; 3
+/// adds their lower ends (lead_lower), which make each lead row a slab.
 
 #include <cstdint>
 #include <string>
@@ -36,9 +37,12 @@
 namespace empc::regions {
 
 /// Bumped when the layout changes; older versions stay loadable (regions_io).
-inline constexpr std::uint32_t kTableFormatVersion = 2;
+inline constexpr std::uint32_t kTableFormatVersion = 3;
 /// Most lead rows per leaf entry.
 inline constexpr int kMaxLeadRows = 4;
+/// lead_lower's "no lower end known" (finite, so that every archive kind
+/// stores it).
+inline constexpr double kNoLowerEnd = -1e300;
 
 struct Table {
   // ---- identity ------------------------------------------------------------
@@ -90,6 +94,16 @@ struct Table {
   /// when the table has none (format version 1).
   std::vector<std::int32_t> lead_begin;      ///< leaf entries + 1, or empty
   std::vector<std::int32_t> lead_halfspace;
+  /// Lower ends of the lead rows (format version 3; empty before, or when
+  /// not computed), one per lead_halfspace entry: for lead row s of entry c
+  /// (region r = leaf_region[c]), every theta that r's membership test
+  /// accepts (each row within membership_tolerance, theta in the domain box
+  /// within it) has  s a_h' theta >= lead_lower[k]  (kNoLowerEnd: none
+  /// known). With the row itself, s a_h' theta <= s b_h + tol, the lead
+  /// row is a slab: a theta below its lower end is outside r. A speed hint
+  /// like the lead rows: the locator rejects by it what r's rows would
+  /// reject (the builder proves each end by weak LP duality).
+  std::vector<double> lead_lower;
   /// Tolerance of the membership test  s a'theta <= s b + tol (|a| = 1).
   double membership_tolerance = 1e-9;
 
