@@ -332,9 +332,9 @@ EMPC_LANE_VERSIONS(int, BallBlocksF, (const float* blk, const float* inv, int fr
 // depth blocks), the first `use` of which are read, the next only while a
 // lane still passes; *blocks counts the blocks read.
 template <int P, class Lanes>
-__attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, const float* lower,
-                                                          int from, int to, int p_dyn, int depth,
-                                                          int use, const float* th, int* out,
+__attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, int from, int to,
+                                                          int p_dyn, int depth, int use,
+                                                          const float* th, int* out,
                                                           int* blocks) noexcept {
   const int p = Dim<P>(p_dyn), stride = FStride(p);
   // theta in a local copy: the stores to out and *blocks cannot alias it,
@@ -344,17 +344,16 @@ __attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, c
   for (int i = 0; i < p; ++i) thl[i] = th[i];
   int n = 0;
   const float* grp = screen + static_cast<std::size_t>(from / kFLanes) * depth * stride;
-  const float* grp_lower = lower + static_cast<std::size_t>(from / kFLanes) * depth * kFLanes;
-  for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride,
-           grp_lower += static_cast<std::size_t>(depth) * kFLanes) {
+  for (int c0 = from; c0 < to; c0 += kFLanes, grp += static_cast<std::size_t>(depth) * stride) {
     I8 m = ~I8{};
     const float* blk = grp;
     for (int q = 0; q < use; ++q, blk += stride) {
       F8 d;
       EMPC_FBLOCK_DOT(blk, p, thl, d);
       ++*blocks;
-      // fails for sure above the row (rho), or below its lower end
-      m &= (d <= EMPC_LD8(blk + kFLanes * (p + 1))) & (d >= EMPC_LD8(grp_lower + kFLanes * q));
+      // fails for sure above the row (rho), or below its lower end (lam,
+      // in a screen block where a region block has alpha)
+      m &= (d <= EMPC_LD8(blk + kFLanes * (p + 1))) & (d >= EMPC_LD8(blk + kFLanes * p));
       if (!Lanes::Any(m)) break;
     }
     if (!Lanes::Any(m)) continue;
@@ -365,9 +364,9 @@ __attribute__((always_inline)) inline int ScreenPassingFT(const float* screen, c
   }
   return n;
 }
-EMPC_LANE_VERSIONS(int, ScreenPassingF, (const float* screen, const float* lower, int from, int to,
-                                   int p, int depth, int use, const float* th, int* out, int* blocks),
-                   screen, lower, from, to, p, depth, use, th, out, blocks)
+EMPC_LANE_VERSIONS(int, ScreenPassingF, (const float* screen, int from, int to, int p, int depth,
+                                   int use, const float* th, int* out, int* blocks),
+                   screen, from, to, p, depth, use, th, out, blocks)
 
 
 // Nearest's bounds on a row's double value v from its float sum d~ (theta
@@ -933,7 +932,6 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
   fblocks_.clear();
   fscreen_begin_.clear();
   fscreens_.clear();
-  fscreen_lower_.clear();
   if (!wanted || p_ > kMaxFilterDim) return;
   for (int i = 0; i < p_; ++i)
     if (!(BoxMagnitude(i) <= 1e30)) return;  // too large for floats: the double path only
@@ -992,16 +990,15 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
     fscreen_begin_[f + 1] = fscreen_begin_[f] + (count + kFLanes - 1) / kFLanes;
   }
   fscreens_.assign(static_cast<std::size_t>(fscreen_begin_[F]) * screen_depth_ * fstride_, 0.0f);
-  // Lower ends: -inf (none) unless the table has them for the lead rows.
-  fscreen_lower_.assign(static_cast<std::size_t>(fscreen_begin_[F]) * screen_depth_ * kFLanes,
-                        -std::numeric_limits<float>::infinity());
+  // A screen block's alpha slot (which no screen reads) holds the lanes'
+  // lower-end thresholds instead (FilterRow's lam; -inf: none, as for
+  // filled and padding lanes).
   const bool lower_ends = !t.lead_lower.empty();
   for (std::int32_t f = 0; f < F; ++f) {
     for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
       const std::int32_t k = c - t.leaf_begin[f], r = t.leaf_region[c];
       const std::size_t group = static_cast<std::size_t>(fscreen_begin_[f]) + k / kFLanes;
       float* grp = &fscreens_[group * screen_depth_ * fstride_];
-      float* grp_lower = &fscreen_lower_[group * screen_depth_ * kFLanes];
       const int lane = k % kFLanes;
       const std::int32_t leads = t.lead_begin.empty() ? 0 : t.lead_begin[c + 1] - t.lead_begin[c];
       const std::int32_t* lead = leads > 0 ? &t.lead_halfspace[t.lead_begin[c]] : nullptr;
@@ -1012,7 +1009,7 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
           // (a row of r: magnitudes passed above)
           FilterRow(t, lead[q], blk, lane,
                     lower_ends ? t.lead_lower[t.lead_begin[c] + q] : regions::kNoLowerEnd,
-                    &grp_lower[static_cast<std::size_t>(q) * kFLanes + lane]);
+                    &blk[kFLanes * p_ + lane]);
           continue;
         }
         while (next < t.region_begin[r + 1] &&
@@ -1023,6 +1020,7 @@ void RegionLocator::SetupFilter(const regions::Table& t, bool wanted) {
         } else {
           pad(blk, lane);
         }
+        blk[kFLanes * p_ + lane] = -std::numeric_limits<float>::infinity();  // (no lower end)
       }
     }
   }
@@ -1159,8 +1157,6 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
   const int count = t.leaf_begin[res.leaf + 1] - first;
   const float* screen =
       fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[res.leaf]) * screen_depth_ * fstride_;
-  const float* screen_lower =
-      fscreen_lower_.data() + static_cast<std::size_t>(fscreen_begin_[res.leaf]) * screen_depth_ * kFLanes;
   // A stateless lookup tests the first candidate (the one that most often
   // holds in the leaf's cell) before any screen.
   const bool first_tested = !region_change && count > 0;
@@ -1178,7 +1174,7 @@ LocateResult RegionLocator::LocateFiltered(const double* theta, LocateResult res
     // usually there, and more rows would only add to its test), the
     // others, and the first after a region change, by all their lead rows.
     int blocks = 0;
-    const int n = ScreenPassingF(screen, screen_lower, from, to, p_, screen_depth_,
+    const int n = ScreenPassingF(screen, from, to, p_, screen_depth_,
                                  from == 0 && !region_change ? 1 : screen_depth_, thf, passed,
                                  &blocks);
     res.halfspace_tests += kFLanes * blocks;
@@ -1382,8 +1378,6 @@ void RegionLocator::Warm(const double* theta, std::int32_t region) const noexcep
       const std::size_t groups = static_cast<std::size_t>((count + kFLanes - 1) / kFLanes);
       TouchLines(fscreens_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * fstride_,
                  groups * screen_depth_ * fstride_, &sum);
-      TouchLines(fscreen_lower_.data() + static_cast<std::size_t>(fscreen_begin_[leaf]) * screen_depth_ * kFLanes,
-                 groups * screen_depth_ * kFLanes, &sum);
     } else {
       TouchLines(screens_.data() + static_cast<std::size_t>(screen_begin_[leaf]) * stride_,
                  static_cast<std::size_t>((count + kLanes - 1) / kLanes) * stride_, &sum);
@@ -1404,7 +1398,7 @@ void RegionLocator::Warm(const double* theta, std::int32_t region) const noexcep
 std::size_t RegionLocator::bytes() const {
   return (blocks_.size() + screens_.size() + box_lo_.size() + box_hi_.size() +
           ball_inv_norm_.size() + ball_scale_.size()) * sizeof(double) +
-         (fblocks_.size() + fscreens_.size() + fscreen_lower_.size() + fball_inv_norm_.size()) * sizeof(float) +
+         (fblocks_.size() + fscreens_.size() + fball_inv_norm_.size()) * sizeof(float) +
          (block_begin_.size() + row_index_.size() + screen_begin_.size() + fblock_begin_.size() +
           fscreen_begin_.size()) * sizeof(std::int32_t);
 }

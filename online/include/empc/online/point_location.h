@@ -274,10 +274,11 @@ class RegionLocator {
   std::vector<float> fblocks_;
   std::vector<std::int32_t> fscreen_begin_;  // leaves + 1
   int screen_depth_ = 1;                     // screen blocks per group of 8 (lead rows per entry)
-  std::vector<float> fscreens_;              // per leaf and group of 8 candidates: screen_depth_ blocks
-  // Per screen block, the 8 lanes' lower-end thresholds (FilterRow's lam;
-  // -inf: none): a lane whose float sum is below its own is rejected too.
-  std::vector<float> fscreen_lower_;
+  // Per leaf and group of 8 candidates: screen_depth_ blocks, laid out as
+  // the region blocks but with alpha's slot holding the lanes' lower-end
+  // thresholds (FilterRow's lam, -inf: none): a lane whose float sum is
+  // below its own fails too.
+  std::vector<float> fscreens_;
 };
 
 }  // namespace empc::online
