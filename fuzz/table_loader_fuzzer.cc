@@ -4,7 +4,9 @@
 // a crash, a sanitizer report or another exception; a table that loads must
 // be safe to evaluate (point location, law evaluation, controller set-up),
 // and the packed lookup (float filter on and off), the nearest candidate
-// on a miss and the interior balls must agree with the reference on it.
+// on a miss and the interior balls must agree with the reference on it
+// (the packed lookup with the filter wherever the table's lower ends hold,
+// LowerEndsHold below).
 //
 // Each input is fed
 //   1. whole to DeserializeTable (header, version, checksum, payload), and
@@ -37,6 +39,34 @@ constexpr char kMagic[8] = {'E', 'M', 'P', 'C', 'T', 'B', 'L', '\0'};
 [[noreturn]] void Bug(const char* stage, const char* what) {
   std::fprintf(stderr, "table_loader_fuzzer: %s threw a non-TableFileError: %s\n", stage, what);
   std::abort();
+}
+
+// The lead rows' lower ends are a claim that Validate cannot check (the
+// builder proves them by LP): every theta a region accepts in a leaf is at
+// or above the ends of its entry there. The packed lookup rejects below an
+// end, the reference does not look at them, so the two must agree wherever
+// the claim holds at theta; where a mutated file breaks it, the packed
+// lookup may pass over the region that holds theta (a miss, and the exact
+// fallback QP), which is the documented consequence, not a bug. True when
+// every entry of leaf whose region accepts theta has theta above each of
+// its ends, with a margin for the double sum's rounding.
+bool LowerEndsHold(const regions::Table& t, std::int32_t leaf, const double* theta) {
+  if (leaf < 0 || t.lead_lower.empty()) return true;
+  const std::size_t p = static_cast<std::size_t>(t.parameter_dim);
+  for (std::int32_t c = t.leaf_begin[leaf]; c < t.leaf_begin[leaf + 1]; ++c) {
+    if (!online::InRegion(t, t.leaf_region[c], theta)) continue;
+    for (std::int32_t k = t.lead_begin[c]; k < t.lead_begin[c + 1]; ++k) {
+      const std::int32_t s = t.lead_halfspace[k], h = s >= 0 ? s : ~s;
+      double v = 0, mag = 0;
+      for (std::size_t i = 0; i < p; ++i) {
+        const double a = (s >= 0 ? 1 : -1) * t.halfspace_normal[static_cast<std::size_t>(h) * p + i];
+        v += a * theta[i];
+        mag += std::abs(a * theta[i]);
+      }
+      if (!(v >= t.lead_lower[k] + 1e-12 * (1 + mag))) return false;
+    }
+  }
+  return true;
 }
 
 // A loaded table has passed Validate(): everything below must be safe.
@@ -72,8 +102,11 @@ void Exercise(const regions::Table& t) {
     // (warming reads around theta and the region found: must stay in bounds)
     packed.Warm(theta.data(), loc.region);
     exact.Warm(theta.data(), loc.region);
-    if (a.region != loc.region || a.leaf != loc.leaf || b.region != loc.region || b.leaf != loc.leaf ||
-        c.region != loc.region || c.leaf != loc.leaf || d.region != loc.region || d.leaf != loc.leaf) {
+    // (the double blocks use no lower ends: always the reference's)
+    const bool packed_agrees = (a.region == loc.region && c.region == loc.region) ||
+                               !LowerEndsHold(t, loc.leaf, theta.data());
+    if (!packed_agrees || a.leaf != loc.leaf || b.region != loc.region || b.leaf != loc.leaf ||
+        c.leaf != loc.leaf || d.region != loc.region || d.leaf != loc.leaf) {
       std::fprintf(stderr, "table_loader_fuzzer: packed lookup disagrees with the reference\n");
       std::abort();
     }

@@ -346,6 +346,8 @@ int RunInspect(const Argv& argv) {
   const double load_us = Us(t0, Clock::now());
   int max_leaf = 0;
   for (int l = 0; l < t.num_leaves(); ++l) max_leaf = std::max(max_leaf, t.leaf_begin[l + 1] - t.leaf_begin[l]);
+  long lower_ends = 0;  // lead rows with a lower end (format version 3)
+  for (const double v : t.lead_lower) lower_ends += v > regions::kNoLowerEnd;
   json j = {{"regions", t.num_regions()},
             {"laws", t.num_laws()},
             {"halfspaces", t.num_halfspaces()},
@@ -355,6 +357,7 @@ int RunInspect(const Argv& argv) {
             {"max_leaf_candidates", max_leaf},
             {"mean_leaf_candidates", t.num_leaves() ? double(t.leaf_region.size()) / t.num_leaves() : 0.0},
             {"lead_rows", t.lead_halfspace.size()},
+            {"lead_rows_with_lower_end", lower_ends},
             {"bytes", t.PayloadBytes()},
             {"bytes_per_region", t.num_regions() ? double(t.PayloadBytes()) / t.num_regions() : 0.0},
             {"parameter_dim", t.parameter_dim},
@@ -376,9 +379,10 @@ int RunInspect(const Argv& argv) {
     std::cout << j.dump(2) << "\n";
   } else {
     std::printf("%s: %d regions, %d laws, %d halfspaces, tree depth %d (%d nodes, %d leaves, <= %d "
-                "candidates per leaf, %zu lead rows), %zu bytes, p = %d, %s\n",
+                "candidates per leaf, %zu lead rows, %ld with a lower end), %zu bytes, p = %d, %s\n",
                 a.positional()[0].c_str(), t.num_regions(), t.num_laws(), t.num_halfspaces(),
-                t.tree_depth, t.num_nodes(), t.num_leaves(), max_leaf, t.lead_halfspace.size(), t.PayloadBytes(),
+                t.tree_depth, t.num_nodes(), t.num_leaves(), max_leaf, t.lead_halfspace.size(),
+                lower_ends, t.PayloadBytes(),
                 t.parameter_dim, t.complete ? "complete" : "partial (fallback outside)");
     std::printf("  %s\n", t.build_info.c_str());
   }

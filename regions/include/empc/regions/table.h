@@ -98,11 +98,17 @@ struct Table {
   /// not computed), one per lead_halfspace entry: for lead row s of entry c
   /// (region r = leaf_region[c]), every theta that r's membership test
   /// accepts (each row within membership_tolerance, theta in the domain box
-  /// within it) has  s a_h' theta >= lead_lower[k]  (kNoLowerEnd: none
-  /// known). With the row itself, s a_h' theta <= s b_h + tol, the lead
-  /// row is a slab: a theta below its lower end is outside r. A speed hint
-  /// like the lead rows: the locator rejects by it what r's rows would
-  /// reject (the builder proves each end by weak LP duality).
+  /// within it) and the tree sends to c's leaf has  s a_h' theta >=
+  /// lead_lower[k]  (kNoLowerEnd: none known). With the row itself, s a_h'
+  /// theta <= s b_h + tol, the lead row is a slab: a theta below its lower
+  /// end is outside r. A speed hint like the lead rows: the packed locator
+  /// rejects by it what r's rows would reject (the builder proves each end
+  /// by weak LP duality); online::Locate, the reference, does not read it.
+  /// Validate cannot check the claim: a file edited past its checksum with
+  /// an end too high makes the packed locator pass over a region that holds
+  /// theta (it still returns only regions whose rows hold theta), so the
+  /// controller falls back to the exact QP there; `empc bench` reports
+  /// such points (misses inside a stored region, exit 1).
   std::vector<double> lead_lower;
   /// Tolerance of the membership test  s a'theta <= s b + tol (|a| = 1).
   double membership_tolerance = 1e-9;
