@@ -878,12 +878,14 @@ void ChooseLeadRows(const TableBuildOptions& o, const std::vector<Eigen::VectorX
 // theta may leave it by tol, which moves row j by at most tol sum_fixed
 // |a_ji| (added to its offset) and c' theta by at most tol sum_fixed |c_i|
 // (taken off L). The result is lowered once more by a margin for the
-// bound's own double arithmetic. Each entry's LPs start from the Chebyshev
-// centre of P' (an LP feasible from any start); where that or a Max fails,
-// the end over r alone (P' without the cell, from r's interior point)
-// stands, and kNoLowerEnd where that fails too. On the default N = 20
-// tables the cell leaves a third as many wrong candidates past the screens
-// of the slowest misses as r alone does.
+// bound's own double arithmetic. (The bound holds for any multipliers
+// mu >= 0, so an LP that started a hair outside P' still gives a valid
+// end.) Each entry's LPs start from r's interior point when the cell
+// holds it, else from the Chebyshev centre of P' (an LP feasible from any
+// start); where that or a Max fails, the end over r alone (P' without the
+// cell) stands, and kNoLowerEnd where that fails too. On the slowest
+// misses of the default N = 20 tables the cell leaves a third or fewer of
+// the wrong candidates that pass the screens with the ends over r alone.
 class LeadEnds {
  public:
   LeadEnds(const regions::Table& t) : t_(t), p_(t.parameter_dim), tol_(t.membership_tolerance),
