@@ -369,7 +369,6 @@ void OracleCheck(const regions::Table& t, int points, unsigned seed, bool expect
   }
 }
 
-// Under AddressSanitizer the two complete-table oracles use 25 000 points
 // The lead rows' lower ends hold (regions::Table::lead_lower): from points
 // of a region r in a leaf f, walk against each lead row c of entry (f, r)
 // to the last point that r still accepts and the tree still sends to f
@@ -406,7 +405,7 @@ void ExpectLowerEndsHold(const regions::Table& t, int points, unsigned seed) {
         return online::InRegion(t, a.region, x.data()) && online::LocateLeaf(t, x.data()) == a.leaf;
       };
       double lo = 0, hi = 2 * scale;
-      if (accepted(hi)) continue;  // (unbounded within the domain along c: cannot happen in a box)
+      if (accepted(hi)) continue;  // (c nearly all on fixed components: the walk cannot leave)
       for (int it = 0; it < 80; ++it) (accepted(0.5 * (lo + hi)) ? lo : hi) = 0.5 * (lo + hi);
       const Eigen::VectorXd x = th - lo * c;
       double v = 0;
@@ -423,6 +422,7 @@ void ExpectLowerEndsHold(const regions::Table& t, int points, unsigned seed) {
   EXPECT_GT(tight, walks / 4);
 }
 
+// Under AddressSanitizer the two complete-table oracles use 25 000 points
 // each (the Release pass: 1e5; scripts/test.sh).
 constexpr int kOraclePoints = testing::kSanitized ? 25000 : 100000;
 
