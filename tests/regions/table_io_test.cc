@@ -11,9 +11,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
-#include <random>
-
 #include <limits>
+#include <random>
 
 #include "empc/online/point_location.h"
 #include "support/synthetic_table.h"
