@@ -49,6 +49,24 @@ struct Cut {
   double b = 0;
 };
 
+// The halfspace of one side of the plane a'theta = b: a'theta <= b (sign
+// -1) or -a'theta <= -b (sign +1).
+Cut SideCut(const std::vector<double>& a, double b, int sign) {
+  Cut c{a, b};
+  if (sign > 0) {
+    for (double& v : c.a) v = -v;
+    c.b = -c.b;
+  }
+  return c;
+}
+
+// a'x - b, summed in index order.
+double Value(const double* a, double b, const Eigen::VectorXd& x) {
+  double d = -b;
+  for (Eigen::Index i = 0; i < x.size(); ++i) d += a[i] * x(i);
+  return d;
+}
+
 // Region r ∩ domain box ∩ cell as {z : G z <= h} over the free components
 // theta_f (lb < ub; a fixed component, lb = ub, is substituted, as the
 // mp-QP does with Scaled::free_idx: its box rows and the region's rows on it
@@ -313,16 +331,6 @@ class TreeBuilder {
     std::vector<double> a;
     double b = 0;
   };
-  // The halfspace of one side of a plane: a'theta <= b (sign -1) or
-  // -a'theta <= -b (sign +1).
-  static Cut SideCut(const Plane& plane, int sign) {
-    Cut c{plane.a, plane.b};
-    if (sign > 0) {
-      for (double& v : c.a) v = -v;
-      c.b = -c.b;
-    }
-    return c;
-  }
   // A region of a node: `point` lies in R ∩ C (up to 1e-9; the LP start)
   // unless an LP failed on the way (`point_ok` false: no more LPs, the region
   // goes to both sides), `vertices` index the region's box vertices in C.
@@ -361,12 +369,6 @@ class TreeBuilder {
       return x->order > y->order;
     }
   };
-
-  static double Value(const double* a, double b, const Eigen::VectorXd& x) {
-    double d = -b;
-    for (Eigen::Index i = 0; i < x.size(); ++i) d += a[i] * x(i);
-    return d;
-  }
 
   // The side of stored halfspace h (h < 0: an axis-aligned cut) on which
   // it is a facet of region r (the first of r's rows on h), 0: not a facet.
@@ -452,7 +454,7 @@ class TreeBuilder {
     c->point = point;
     c->point_ok = m.point_ok;
     if (m.point_ok && !(sign * Value(plane.a.data(), plane.b, point) >= -1e-9)) {
-      cell_.push_back(SideCut(plane, sign));  // the child's cell, for this LP
+      cell_.push_back(SideCut(plane.a, plane.b, sign));  // the child's cell, for this LP
       RegionLp& lp = *lps_[0];
       lp.Load(regions_[m.region], cell_);
       cell_.pop_back();
@@ -629,7 +631,7 @@ class TreeBuilder {
       Plane pl{-1, std::vector<double>(&out.tree_normal[static_cast<std::size_t>(node) * p_],
                                        &out.tree_normal[static_cast<std::size_t>(node + 1) * p_]),
                out.tree_offset[node]};
-      cell_.push_back(SideCut(pl, side));
+      cell_.push_back(SideCut(pl.a, pl.b, side));
     }
   }
 
@@ -925,16 +927,12 @@ class LeadEnds {
     while (!stack.empty()) {
       auto [node, path] = std::move(stack.back());
       stack.pop_back();
-      Cut left, right;
-      left.a.assign(t_.tree_normal.begin() + static_cast<std::ptrdiff_t>(node) * p_,
-                    t_.tree_normal.begin() + static_cast<std::ptrdiff_t>(node + 1) * p_);
+      const std::vector<double> a(t_.tree_normal.begin() + static_cast<std::ptrdiff_t>(node) * p_,
+                                  t_.tree_normal.begin() + static_cast<std::ptrdiff_t>(node + 1) * p_);
       double S = 0;
-      for (int i = 0; i < p_; ++i) S += std::abs(left.a[i]) * M_(i);
+      for (int i = 0; i < p_; ++i) S += std::abs(a[i]) * M_(i);
       const double o = t_.tree_offset[node], e = 1e-13 * (1 + std::abs(o) + S);
-      left.b = o + e;
-      right.a = left.a;
-      for (double& v : right.a) v = -v;
-      right.b = -o + e;
+      const Cut left = SideCut(a, o + e, -1), right = SideCut(a, o - e, +1);
       for (const auto& [child, cut] : {std::pair{t_.tree_left[node], left}, std::pair{t_.tree_right[node], right}}) {
         std::vector<Cut> next = path;
         next.push_back(cut);
@@ -981,51 +979,34 @@ void LeadLowerEnds(const TableBuildOptions& o, const std::vector<Box>& boxes, re
   const LeadEnds ends(t);
   std::vector<RegionLp> lps(Threads(o), RegionLp(ends.lb(), ends.ub()));
   std::vector<RegionInput> inputs(Threads(o));
-  // Over r alone, once per distinct lead row of r.
-  std::vector<std::vector<std::int32_t>> entries(t.num_regions());  // indices into lead_halfspace
-  for (std::size_t c = 0; c < t.leaf_region.size(); ++c)
-    for (std::int32_t k = t.lead_begin[c]; k < t.lead_begin[c + 1]; ++k) entries[t.leaf_region[c]].push_back(k);
-  internal::ParallelFor(Threads(o), t.num_regions(), [&](int r, int tid) {
-    if (entries[r].empty()) return;
-    ends.Region(r, &inputs[tid]);
-    lps[tid].Load(inputs[tid]);
-    const Eigen::VectorXd start =
-        boxes[r].interior.size() == p ? boxes[r].interior : Eigen::VectorXd(0.5 * (ends.lb() + ends.ub()));
-    std::vector<std::pair<std::int32_t, double>> done;  // (row, its end)
-    for (const std::int32_t k : entries[r]) {
-      const std::int32_t s = t.lead_halfspace[k];
-      auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == s; });
-      if (it == done.end()) {
-        done.emplace_back(s, ends.End(lps[tid], s, start));
-        it = done.end() - 1;
-      }
-      t.lead_lower[k] = it->second;
-    }
-  });
-  // Within each leaf's cell, per entry: never below the end over r alone.
   const std::vector<std::vector<Cut>> cells = ends.Cells();
   internal::ParallelFor(Threads(o), t.num_leaves(), [&](int f, int tid) {
+    RegionLp& lp = lps[tid];
     Eigen::VectorXd centre;
     for (std::int32_t c = t.leaf_begin[f]; c < t.leaf_begin[f + 1]; ++c) {
-      if (t.lead_begin[c + 1] == t.lead_begin[c]) continue;
+      const std::int32_t k0 = t.lead_begin[c], k1 = t.lead_begin[c + 1];
+      if (k0 == k1) continue;
       const std::int32_t r = t.leaf_region[c];
       ends.Region(r, &inputs[tid]);
-      lps[tid].Load(inputs[tid], cells[f]);
+      lp.Load(inputs[tid], cells[f]);
       const Eigen::VectorXd from =
           boxes[r].interior.size() == p ? boxes[r].interior : Eigen::VectorXd(0.5 * (ends.lb() + ends.ub()));
       // A start in P': r's interior point when the cell holds it, else the
       // Chebyshev centre.
       bool inside = boxes[r].interior.size() == p;
-      for (const Cut& cut : cells[f]) {
-        if (!inside) break;
-        double v = 0;
-        for (int i = 0; i < p; ++i) v += cut.a[i] * from(i);
-        inside = v <= cut.b;
-      }
+      for (std::size_t i = 0; i < cells[f].size() && inside; ++i)
+        inside = Value(cells[f][i].a.data(), cells[f][i].b, from) <= 0;
       if (inside) centre = from;
-      else if (!(lps[tid].Chebyshev(from, &centre) >= 0)) continue;  // (NaN: not finished)
-      for (std::int32_t k = t.lead_begin[c]; k < t.lead_begin[c + 1]; ++k)
-        t.lead_lower[k] = std::max(t.lead_lower[k], ends.End(lps[tid], t.lead_halfspace[k], centre));
+      const bool started = inside || lp.Chebyshev(from, &centre) >= 0;  // (NaN: not finished)
+      bool missing = false;
+      for (std::int32_t k = k0; k < k1; ++k) {
+        if (started) t.lead_lower[k] = ends.End(lp, t.lead_halfspace[k], centre);
+        missing |= !(t.lead_lower[k] > regions::kNoLowerEnd);
+      }
+      if (!missing) continue;
+      lp.Load(inputs[tid]);  // the rows left without an end: over r alone
+      for (std::int32_t k = k0; k < k1; ++k)
+        if (!(t.lead_lower[k] > regions::kNoLowerEnd)) t.lead_lower[k] = ends.End(lp, t.lead_halfspace[k], from);
     }
   });
 }
