@@ -879,7 +879,7 @@ bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* bl
   const std::int32_t h = s >= 0 ? s : ~s;
   const double sign = s >= 0 ? 1.0 : -1.0;
   const double b = sign * t.halfspace_offset[h];
-  double S = 0, Sx = 0, sum_a = 0, sum_m = 0, B = b, sum_c = 0;
+  double S = 0, Sx = 0, sum_a = 0, sum_m = 0, B = b, sum_c = 0, ac = 0;
   for (int i = 0; i < p_; ++i) {
     const double a = sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i];
     if (!(std::abs(a) <= 1e30)) return false;
@@ -889,6 +889,7 @@ bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* bl
     sum_a += std::abs(a);
     sum_m += fhalf_[i];
     B -= a * fcentre_[i];
+    ac += a * fcentre_[i];  // (a'c, for a lower end below)
     sum_c += std::abs(a * fcentre_[i]);
   }
   if (!(S + std::abs(b) <= 1e35) || !(sum_c <= 1e35)) return false;
@@ -911,8 +912,6 @@ bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* bl
     const float ninf = -std::numeric_limits<float>::infinity();
     *lam = ninf;
     if (lower > regions::kNoLowerEnd) {
-      double ac = 0;
-      for (int i = 0; i < p_; ++i) ac += sign * t.halfspace_normal[static_cast<std::size_t>(h) * p_ + i] * fcentre_[i];
       const double el = 2 * (p_ + 5) * 0x1p-53 * (std::abs(lower) + sum_c);
       const double l = lower - ac - Ef - el;
       if (l > -3e38) {
