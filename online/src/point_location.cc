@@ -872,6 +872,16 @@ void RegionLocator::ToFloat(const double* theta, float* thf) const noexcept {
 //   d~ >  rho   = round_up(B~ + tol + e_d + E_f + e_c)    =>  v >  tol (fails),
 // and d~ - rho + tol <= v <= d~ - alpha + tol (Nearest's bounds).
 // False when a magnitude is too large for floats (then no filter).
+// The largest float <= x (-inf below the floats' range): a threshold that
+// a float sum below it is below x too.
+inline float FloatAtMost(double x) noexcept {
+  const float ninf = -std::numeric_limits<float>::infinity();
+  if (!(x > -3e38)) return ninf;
+  float f = static_cast<float>(x);
+  if (static_cast<double>(f) > x) f = std::nextafter(f, ninf);
+  return f;
+}
+
 bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* blk, int lane, double lower,
                               float* lam) const {
   constexpr double u = 0x1p-24, tiny = 0x1p-149;
@@ -899,8 +909,8 @@ bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* bl
   const double tol = t.membership_tolerance;
   const double ec = 2 * (p_ + 5) * 0x1p-53 * (std::abs(b) + sum_c + tol);
   const double lo = B + tol - ed - Ef - ec, hi = B + tol + ed + Ef + ec;
-  float alpha = static_cast<float>(lo), rho = static_cast<float>(hi);
-  if (static_cast<double>(alpha) > lo) alpha = std::nextafter(alpha, -std::numeric_limits<float>::infinity());
+  const float alpha = FloatAtMost(lo);
+  float rho = static_cast<float>(hi);
   if (static_cast<double>(rho) < hi) rho = std::nextafter(rho, std::numeric_limits<float>::infinity());
   blk[kFLanes * p_ + lane] = alpha;
   blk[kFLanes * (p_ + 1) + lane] = rho;
@@ -909,17 +919,9 @@ bool RegionLocator::FilterRow(const regions::Table& t, std::int32_t s, float* bl
     // float's coordinates a'x = a'theta - a'c >= L - a'c, and d~ >= a'x -
     // E_f, so d~ < lam = round_down(L - a'c - E_f - e_l) shows a'theta < L:
     // theta is outside the region (e_l covers the rounding of L - a'c).
-    const float ninf = -std::numeric_limits<float>::infinity();
-    *lam = ninf;
-    if (lower > regions::kNoLowerEnd) {
-      const double el = 2 * (p_ + 5) * 0x1p-53 * (std::abs(lower) + sum_c);
-      const double l = lower - ac - Ef - el;
-      if (l > -3e38) {
-        float f = static_cast<float>(l);
-        if (static_cast<double>(f) > l) f = std::nextafter(f, ninf);
-        *lam = f;
-      }
-    }
+    const double el = 2 * (p_ + 5) * 0x1p-53 * (std::abs(lower) + sum_c);
+    *lam = lower > regions::kNoLowerEnd ? FloatAtMost(lower - ac - Ef - el)
+                                        : -std::numeric_limits<float>::infinity();
   }
   return true;
 }
